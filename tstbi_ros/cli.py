@@ -254,6 +254,45 @@ def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
     )
 
 
+def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
+    import json
+    import math
+
+    from tstbi_ros.safety.closed_loop import compare_loops
+
+    if ns.speed <= 0 or (ns.pga is not None and ns.pga <= 0):
+        print("tstbi closed-loop: --speed and --pga must be > 0", file=sys.stderr)
+        return EXIT_USAGE
+    pga = ns.pga if (ns.pga is not None or ns.record) else 0.3
+    res = compare_loops(
+        ns.record,
+        pga,
+        ns.speed,
+        lookahead=not ns.no_lookahead,
+        brake_from_s=ns.brake_from if ns.brake_from is not None else math.inf,
+    )
+    if ns.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print(
+        f"{res['record']}{f' at {pga:g} g' if pga else ''}, {ns.speed:g} km/h, "
+        f"{res['duration_s']:.2f} s of crossing; decisions at once (no compute latency)"
+        + (f"; emergency braking ordered at {ns.brake_from:g} s" if ns.brake_from else "")
+    )
+    for name in ("open_loop", "closed_loop"):
+        r = res[name]
+        print(f"{name.replace('_', ' ')}: speed at the end {r['final_speed_kmh']:.1f} km/h")
+        for a in r["advisories"]:
+            tgt = a["target_speed_kmh"]
+            tgt = "" if math.isnan(tgt) else f" -> {tgt:.0f} km/h"
+            print(f"  t {a['model_time_s']:6.2f} s  {a['level']}{tgt}: {a['reason']}")
+    print(f"{'peak / limit':<26}{'open loop':>10}{'closed loop':>13}")
+    for k, v in res["open_loop"]["peak_ratios"].items():
+        c = res["closed_loop"]["peak_ratios"][k]
+        print(f"{k:<26}{100 * v:>9.1f}%{100 * c:>12.1f}%")
+    return 0
+
+
 def _cmd_bench(ns: argparse.Namespace, extra: list[str]) -> int:
     if ns.memory:
         from tstbi_ros.bench.memory import run_memory_bench
@@ -365,6 +404,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--open-loop", action="store_true", help="the train keeps its speed")
     p.add_argument("--out", required=True, help="output folder (bag, summary.json)")
     p.set_defaults(func=_cmd_pipeline)
+
+    p = sub.add_parser(
+        "closed-loop",
+        help="the pipeline's crossing without ROS: open vs closed loop, decisions at once",
+    )
+    p.add_argument("--record", help="a record file or @embedded (default: El Centro 1940)")
+    p.add_argument("--pga", type=float, help="scale to this peak horizontal acceleration (g)")
+    p.add_argument("--speed", type=float, default=300.0, help="train speed (km/h)")
+    p.add_argument("--no-lookahead", action="store_true", help="REDUCE_SPEED targets pending")
+    p.add_argument(
+        "--brake-from", type=float, help="oracle: emergency braking from this model time (s)"
+    )
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=_cmd_closed_loop)
 
     p = sub.add_parser("demo", help="run the demo on its embedded default")
     p.add_argument("--out", default="out/demo", help="output folder")

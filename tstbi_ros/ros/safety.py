@@ -366,13 +366,13 @@ class SafetyNode(Node):
     def _maybe_lookahead(self, sample: ResponseSample) -> None:
         """Search the target speed ahead of need: while an earthquake alert is active or an
         index stands at CAUTION or above, so that a REDUCE_SPEED finds its target ready (or
-        soon); at most one search per 2 s of model time."""
+        soon); at most one search per ``period_s`` of model time."""
         if self.lookahead is None or self.lookahead_busy:
             return
         concern = any(c.level >= CAUTION and c.cause != "waiting" for c in self.index_conds)
         if not (concern or self.alerts):
             return
-        if sample.t_s - self.last_lookahead_t < 2.0:
+        if sample.t_s - self.last_lookahead_t < self.cfg.lookahead.period_s:
             return
         self.last_lookahead_t = sample.t_s
         args = (sample.t_s, sample.chainage_m, sample.speed_mps)

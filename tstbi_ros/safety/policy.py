@@ -70,6 +70,7 @@ class Lookahead:
     min_speed_kmh: float
     margin: float
     duty_cycle: float
+    period_s: float
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,253 @@
+"""The decision loop of the pipeline without ROS, clocked by the ground-motion samples: the
+streaming engine (as the simulator node runs it), the on-site detectors (as the ground-motion
+node), the safety monitor, triggers and advisory policy (as the safety node) and the train's
+braking (as the train node), in one process and one model time (issue 6).
+
+Every decision is taken at the response it depends on: the look-ahead's what-ifs are run at
+once, as if computed in no time. On a fast enough machine the live pipeline decides the same;
+on a slow one its look-ahead answers later (``tstbi pipeline`` shows by how much). So this
+loop is the closed loop's reference: deterministic, comparable with an open-loop run of the
+same scenario, and what the closed-loop tests check.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tstbi_ros.control.braking import BrakingParams, TrainControl
+from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
+from tstbi_ros.groundmotion.scenario import Scenario
+from tstbi_ros.groundmotion.stream import blocks
+from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
+from tstbi_ros.safety.ground import StationRecords
+from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
+from tstbi_ros.safety.limits import LimitSet
+from tstbi_ros.safety.policy import CAUTION, STOP, PolicyConfig
+from tstbi_ros.safety.triggers import AlertSeen, alert_conditions, index_conditions
+
+_TRIGGERS = {0: "p_wave", 1: "accel_threshold", 2: "intensity"}
+RESPONSE_EVERY = 25  # 5 ms at dt = 0.2 ms: the simulator node's TrainResponse rate
+
+
+@dataclass
+class ClosedLoopResult:
+    advisories: list[Advisory]
+    peak_ratios: dict[str, float]  # index -> peak evaluated value / limit over the run
+    lookaheads: list[tuple[float, float, float, list]] = field(default_factory=list)
+    # (model time, speed, target, what-ifs)
+    t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    speed_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def final_speed_mps(self) -> float:
+        return float(self.speed_mps[-1]) if self.speed_mps.size else math.nan
+
+
+def run_closed_loop(
+    scenario: Scenario,
+    *,
+    modal,
+    consist,
+    limits: LimitSet,
+    policy: PolicyConfig,
+    speed_mps: float,
+    duration_s: float,
+    start_m: float = -5.0,
+    braking: BrakingParams | None = None,
+    irregularity=None,
+    lookahead=None,
+    brake_from_s: float = math.inf,
+) -> ClosedLoopResult:
+    """One crossing under ``scenario`` (its first sample at model time 0) from ``start_m``
+    at ``speed_mps``; ``braking.open_loop`` keeps the speed. ``lookahead``: a
+    :class:`SpeedLookahead` for REDUCE_SPEED targets (None: targets stay pending).
+    ``brake_from_s``: an oracle that orders emergency braking at this model time whatever
+    the advisories (a bound on what any decision could achieve)."""
+    from tstbi_ros.model.engine import StreamingEngine
+
+    braking = braking or BrakingParams()
+    stations = [(st.station_id, st.chainage_m) for st in scenario.stations]
+    fs = scenario.sample_rate_hz
+    engine = StreamingEngine(
+        modal,
+        consist,
+        stations,
+        fs,
+        start_m=start_m,
+        speed_mps=speed_mps,
+        irregularity=irregularity,
+        output_every=RESPONSE_EVERY,
+    )
+    s = modal.structure
+    monitor = SafetyMonitor(
+        limits, s.span_starts_m[-1] + s.span_length_m, -consist.axle_offsets_m[-1]
+    )
+    records = StationRecords(stations, fs)
+    detectors = [StationDetector(1.0 / fs, default_alert_config()) for _ in stations]
+    train = TrainControl(braking, start_m, speed_mps)
+    p_static = consist.static_wheel_loads()
+    alerts: list[tuple[float, AlertSeen]] = []
+    target = math.nan
+    last_lookahead = -math.inf
+    result = ClosedLoopResult([], {})
+    ts, vs = [], []
+    index_conds: list[Condition] = []
+
+    def conditions() -> list[Condition]:
+        conds = list(index_conds)
+        conds += alert_conditions([a for _, a in alerts], policy)
+        if target == 0.0:
+            conds.append(
+                Condition(
+                    STOP,
+                    STOP,
+                    "lookahead",
+                    "no candidate speed keeps the predicted indices within limits",
+                )
+            )
+        return conds
+
+    adv_policy = AdvisoryPolicy(
+        policy.indices.hold_s,
+        Condition(
+            policy.fail_safe.waiting,
+            policy.fail_safe.waiting,
+            "waiting",
+            "no TrainResponse from the simulator yet",
+        ),
+    )
+    result.advisories.append(adv_policy.current)
+    n_end = round(duration_s * fs)
+    for b in blocks(scenario, max_samples=n_end + scenario.block_samples):
+        t_block = (b.first_sample_index + b.x.size - 1) / fs
+        records.add(b.station_id, b.first_sample_index, b.x, b.y, b.z)
+        for a in detectors[b.station_index].update(b.x, b.y, b.z):
+            alerts.append(
+                (
+                    t_block,
+                    AlertSeen(_TRIGGERS[a.trigger], b.station_id, a.pga_mps2, a.jma_intensity),
+                )
+            )
+        engine.add_block(b.station_id, b.first_sample_index, b.y, b.z)
+        if b.station_index != len(stations) - 1:
+            continue
+        for o in engine.advance():
+            if o.t_s > duration_s:
+                break
+            train.advance(o.t_s)
+            sample = ResponseSample(
+                o.t_s,
+                o.front_m,
+                engine.path.speed(o.t_s),
+                consist.n_cars,
+                o.p_n,
+                o.q_n,
+                p_static,
+                o.h_n,
+                o.carbody_acc_y,
+                o.carbody_acc_z,
+            )
+            states = monitor.update(sample)
+            index_conds = index_conditions(states, policy, target)
+            alerts = [(t, a) for t, a in alerts if o.t_s - t <= policy.fail_safe.alert_active_s]
+            concern = any(c.level >= CAUTION and c.cause != "waiting" for c in index_conds)
+            if (
+                lookahead is not None
+                and (concern or alerts)
+                and o.t_s - last_lookahead >= policy.lookahead.period_s
+            ):
+                last_lookahead = o.t_s
+                found, tried = lookahead.target_speed(records, o.t_s, o.front_m, sample.speed_mps)
+                result.lookaheads.append((o.t_s, sample.speed_mps, found, tried))
+                target = found if math.isnan(target) else min(target, found)
+                index_conds = index_conditions(states, policy, target)
+            adv = adv_policy.update(o.t_s, conditions())
+            if adv is not None:
+                result.advisories.append(adv)
+                if o.t_s < brake_from_s:
+                    train.advise(o.t_s, adv.level, adv.target_speed_mps)
+            if o.t_s >= brake_from_s and train.level != STOP:
+                train.advise(o.t_s, STOP, 0.0)
+            result.peak_ratios = {st.name: st.peak_ratio for st in states}
+            engine.set_train_speed(o.t_s, train.v)
+            ts.append(o.t_s)
+            vs.append(train.v)
+    result.t_s, result.speed_mps = np.array(ts), np.array(vs)
+    return result
+
+
+def compare_loops(
+    record: str | None = None,
+    pga_g: float | None = 0.3,
+    speed_kmh: float = 300.0,
+    *,
+    lookahead: bool = True,
+    brake_from_s: float = math.inf,
+    out_dir=None,
+) -> dict:
+    """Open and closed loop of the pipeline's default crossing (``tstbi pipeline``'s
+    scenario, irregularity and duration), with the peaks and the advisories of each."""
+    import tempfile
+    from pathlib import Path
+
+    from tstbi_ros.groundmotion.scenario import load_scenario
+    from tstbi_ros.model.irregularity import sample_irregularity
+    from tstbi_ros.model.run import default_modal
+    from tstbi_ros.model.train import build_consist
+    from tstbi_ros.pipeline import START_M, crossing_seconds, write_scenario
+    from tstbi_ros.safety.limits import load_limit_set
+    from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
+    from tstbi_ros.safety.policy import load_policy
+
+    with tempfile.TemporaryDirectory() as tmp:
+        scenario = load_scenario(write_scenario(Path(out_dir or tmp), record, pga_g))
+    modal, consist = default_modal(), build_consist(None)
+    s = modal.structure
+    # the simulator node's sample (its defaults: low, seed 1, from the start chainage)
+    irr = sample_irregularity(
+        s.line_x_m[-1] - START_M, level="low", seed=1, x0_m=START_M + 1.0, taper_m=30.0
+    )
+    policy, limits = load_policy(), load_limit_set()
+    la = (
+        build_lookahead(LookaheadSetup(None, "default", None, None, "low", 1, START_M))
+        if lookahead and policy.lookahead.enabled
+        else None
+    )
+    out = {
+        "record": record or "El Centro 1940 (embedded)",
+        "pga_g": pga_g,
+        "speed_kmh": speed_kmh,
+        "duration_s": crossing_seconds(speed_kmh),
+    }
+    for name, open_loop in (("open_loop", True), ("closed_loop", False)):
+        r = run_closed_loop(
+            scenario,
+            modal=modal,
+            consist=consist,
+            limits=limits,
+            policy=policy,
+            speed_mps=speed_kmh / 3.6,
+            duration_s=out["duration_s"],
+            start_m=START_M,
+            braking=BrakingParams(open_loop=open_loop),
+            irregularity=irr,
+            lookahead=la,
+            brake_from_s=brake_from_s,
+        )
+        out[name] = {
+            "peak_ratios": r.peak_ratios,
+            "final_speed_kmh": r.final_speed_mps * 3.6,
+            "advisories": [
+                {
+                    "model_time_s": a.t_s,
+                    "level": a.level_name,
+                    "target_speed_kmh": a.target_speed_mps * 3.6,
+                    "reason": a.reason,
+                }
+                for a in r.advisories
+            ],
+        }
+    return out
