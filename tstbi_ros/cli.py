@@ -268,6 +268,7 @@ def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
         ns.record,
         pga,
         ns.speed,
+        scenario=ns.scenario,
         lookahead=not ns.no_lookahead,
         brake_from_s=ns.brake_from if ns.brake_from is not None else math.inf,
     )
@@ -275,13 +276,28 @@ def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
         print(json.dumps(res, indent=2))
         return 0
     print(
-        f"{res['record']}{f' at {pga:g} g' if pga else ''}, {ns.speed:g} km/h, "
-        f"{res['duration_s']:.2f} s of crossing; decisions at once (no compute latency)"
+        f"scenario {res['scenario']}: {res['record']}{f' at {pga:g} g' if pga else ''}, "
+        f"{ns.speed:g} km/h from {res['start_m']:.0f} m"
+        + (f" ({res['approach_length_m']:.0f} m of approach)" if res["approach_length_m"] else "")
+        + "; decisions at once (no compute latency)"
         + (f"; emergency braking ordered at {ns.brake_from:g} s" if ns.brake_from else "")
     )
     for name in ("open_loop", "closed_loop"):
         r = res[name]
-        print(f"{name.replace('_', ' ')}: speed at the end {r['final_speed_kmh']:.1f} km/h")
+        print(
+            f"{name.replace('_', ' ')}: until model time {r['end_s']:.2f} s, speed at the end "
+            f"{r['final_speed_kmh']:.1f} km/h"
+        )
+        for la in r["lookaheads"]:
+            tried = ", ".join(
+                f"{w['speed_kmh']:.0f} km/h {'safe' if w['safe'] else 'unsafe'} "
+                f"({100 * w['peak_ratio']:.0f} %)"
+                for w in la["what_ifs"]
+            )
+            print(
+                f"  look-ahead t {la['model_time_s']:6.2f} s at {la['speed_kmh']:.0f} km/h: "
+                f"target {la['target_kmh']:.0f} km/h [{tried}]"
+            )
         for a in r["advisories"]:
             tgt = a["target_speed_kmh"]
             tgt = "" if math.isnan(tgt) else f" -> {tgt:.0f} km/h"
@@ -412,6 +428,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", help="a record file or @embedded (default: El Centro 1940)")
     p.add_argument("--pga", type=float, help="scale to this peak horizontal acceleration (g)")
     p.add_argument("--speed", type=float, default=300.0, help="train speed (km/h)")
+    p.add_argument(
+        "--scenario",
+        default="ground_motion",
+        help="packaged scenario: ground_motion (default) or early_warning",
+    )
     p.add_argument("--no-lookahead", action="store_true", help="REDUCE_SPEED targets pending")
     p.add_argument(
         "--brake-from", type=float, help="oracle: emergency braking from this model time (s)"

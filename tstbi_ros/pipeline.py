@@ -34,10 +34,13 @@ def _toml_value(v) -> str:
     return repr(v)
 
 
-def write_scenario(out: Path, record: str | None, pga_g: float | None) -> Path:
-    """The default ground-motion scenario with its source replaced by ``record`` (a file, or
-    ``@name`` for an embedded record) and scaled to ``pga_g``; written to ``out``."""
-    doc = load_packaged("scenarios/ground_motion.toml")
+def write_scenario(
+    out: Path, record: str | None, pga_g: float | None, base: str = "ground_motion"
+) -> Path:
+    """A packaged ground-motion scenario (``data/scenarios/<base>.toml``, default: the
+    default scenario) with its source replaced by ``record`` (a file, or ``@name`` for an
+    embedded record) and scaled to ``pga_g``; written to ``out``."""
+    doc = load_packaged(f"scenarios/{base}.toml")
     src = dict(doc["source"])
     if record:
         src.pop("record", None)

@@ -84,6 +84,9 @@ class Scenario:
     stations: tuple[StationStream, ...]
     notes: tuple[str, ...]
     source: str
+    # arrival delay of the motion at each station (s, from the earliest) where the stations
+    # share one motion passing along the line (wave passage); None where they do not
+    wave_delays_s: tuple[float, ...] | None = None
 
     @property
     def n_samples(self) -> int:
@@ -280,7 +283,9 @@ def build_scenario(
             StationMotion(ids[i], dt, *comps, own.sources, quality=own_quality, notes=own.notes),
         )
         notes.append(f"station {ids[i]}: own motion ({'; '.join(own.notes) or own.sources[0]})")
-    return Scenario(rate, block, tuple(out), tuple(notes), source)
+    shared = kind == "wave_passage" and not any("source" in st for st in stations)
+    wave = tuple(float(d) for d in delays) if shared else None
+    return Scenario(rate, block, tuple(out), tuple(notes), source, wave)
 
 
 def _shifted_quality(quality: np.ndarray, shift: int, lead: int, n_total: int) -> np.ndarray:

@@ -47,6 +47,7 @@ from tstbi_ros.groundmotion.units import STANDARD_GRAVITY_MPS2
 from tstbi_ros.model.irregularity import sample_irregularity
 from tstbi_ros.model.modal import ModalStructure, build_modal
 from tstbi_ros.model.params import load_bridge, load_track
+from tstbi_ros.model.params import replace as params_replace
 from tstbi_ros.model.seismic import SupportMotion
 from tstbi_ros.model.simulation import PeakTracker, Simulation, TrainPath
 from tstbi_ros.model.structure import build_structure
@@ -64,7 +65,9 @@ class RunResult:
 _MODAL_CACHE: dict[tuple, ModalStructure] = {}
 
 
-def _modal_cache_file(bridge_file: str | None, track_file: str | None) -> Path:
+def _modal_cache_file(
+    bridge_file: str | None, track_file: str | None, approach_length_m: float | None = None
+) -> Path:
     """Where the modal basis of these parameter files is kept between processes: the key
     hashes the files, the modules that build the basis and the numpy/scipy versions, so a
     change to any of them builds anew."""
@@ -85,6 +88,8 @@ def _modal_cache_file(bridge_file: str | None, track_file: str | None) -> Path:
     for module in (beam, modal, params, structure, datafiles):
         h.update(Path(module.__file__).read_bytes())
     h.update(f"{np.__version__} {scipy.__version__}".encode())
+    if approach_length_m is not None:
+        h.update(f"approach {approach_length_m!r}".encode())
     root = (
         os.environ.get("TSTBI_CACHE_DIR")
         or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tstbi_ros"
@@ -92,15 +97,21 @@ def _modal_cache_file(bridge_file: str | None, track_file: str | None) -> Path:
     return Path(root) / f"modal-{h.hexdigest()[:24]}.pickle"
 
 
-def default_modal(bridge_file: str | None = None, track_file: str | None = None) -> ModalStructure:
+def default_modal(
+    bridge_file: str | None = None,
+    track_file: str | None = None,
+    approach_length_m: float | None = None,
+) -> ModalStructure:
     """The modal structure of a bridge and track, cached per process and on disk (building
-    it takes ~13 s; every node and benchmark process needs it)."""
+    it takes ~13 s; every node and benchmark process needs it). ``approach_length_m``
+    replaces the bridge file's length of slab track on the subgrade at each end (a train
+    that approaches from afar: 1.8 km builds in ~60 s, with the same modes below 80 Hz)."""
     import pickle
 
-    key = (bridge_file, track_file)
+    key = (bridge_file, track_file, approach_length_m)
     if key in _MODAL_CACHE:
         return _MODAL_CACHE[key]
-    cache = _modal_cache_file(bridge_file, track_file)
+    cache = _modal_cache_file(bridge_file, track_file, approach_length_m)
     modal = None
     if cache.is_file():
         try:
@@ -110,7 +121,16 @@ def default_modal(bridge_file: str | None = None, track_file: str | None = None)
             modal = None
     if not isinstance(modal, ModalStructure):
         track = load_track(track_file)
-        modal = build_modal(build_structure(load_bridge(bridge_file), track), track)
+        bridge = load_bridge(bridge_file)
+        if approach_length_m is not None:
+            if not (math.isfinite(approach_length_m) and approach_length_m >= 60.0):
+                raise DataFileError(
+                    f"approach_length_m = {approach_length_m} m: at least 60 m of approach needed"
+                )
+            bridge = params_replace(
+                bridge, layout=params_replace(bridge.layout, approach_length_m=approach_length_m)
+            )
+        modal = build_modal(build_structure(bridge, track), track)
         try:
             cache.parent.mkdir(parents=True, exist_ok=True)
             tmp = cache.with_suffix(f".{os.getpid()}.tmp")
@@ -170,8 +190,13 @@ def run_scenario(
     )
     consist = build_consist(tr.get("cars"))
     bridge_doc = doc.get("bridge", {})
-    reject_unknown(bridge_doc, {"file", "track_file"}, f"{source} [bridge]")
-    modal = default_modal(bridge_doc.get("file"), bridge_doc.get("track_file"))
+    reject_unknown(bridge_doc, {"file", "track_file", "approach_length_m"}, f"{source} [bridge]")
+    approach = bridge_doc.get("approach_length_m")
+    if approach is not None:
+        approach = float(
+            require(bridge_doc, "approach_length_m", f"{source} [bridge]", positive=True)
+        )
+    modal = default_modal(bridge_doc.get("file"), bridge_doc.get("track_file"), approach)
     s = modal.structure
     bridge_end = s.span_starts_m[-1] + s.span_length_m
     if "speed_profile" in tr:

@@ -43,13 +43,14 @@ from tstbi_ros.safety.errors import SafetyConfigError
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.limits import load_limit_set
-from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, STOP, load_policy
+from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, REDUCE_SPEED, STOP, load_policy
 from tstbi_ros.safety.triggers import (
     AlertSeen,
     Health,
     alert_conditions,
     health_conditions,
     index_conditions,
+    unsafe_reason,
 )
 
 PARAMS = [
@@ -109,7 +110,9 @@ class SafetyNode(Node):
 
         scenario = load_scenario(p["scenario"] or None)
         self.records = StationRecords(
-            [(s.station_id, s.chainage_m) for s in scenario.stations], scenario.sample_rate_hz
+            [(s.station_id, s.chainage_m) for s in scenario.stations],
+            scenario.sample_rate_hz,
+            wave_delays_s=scenario.wave_delays_s,
         )
         self.n_stations = len(scenario.stations)
         self.consist = build_consist(p["cars"] or None)
@@ -159,6 +162,7 @@ class SafetyNode(Node):
         self.index_conds: list[Condition] = []
         self.states = []
         self.target_mps = math.nan  # from the look-ahead; lowest so far in this event
+        self.current_unsafe = ""  # the last look-ahead's verdict on the current speed
         self.lookahead_busy = False
         self.last_lookahead_t = -math.inf
         self.policy = AdvisoryPolicy(self.cfg.indices.hold_s, self._conditions()[0])
@@ -342,6 +346,16 @@ class SafetyNode(Node):
         h = self._health()
         conds = health_conditions(h, self.cfg) + list(self.index_conds)
         conds += alert_conditions([a for _, a in self.alerts], self.cfg)
+        if self.current_unsafe and self.target_mps > 0.0:
+            conds.append(
+                Condition(
+                    REDUCE_SPEED,
+                    REDUCE_SPEED,
+                    "lookahead",
+                    self.current_unsafe,
+                    self.target_mps,
+                )
+            )
         if self.target_mps == 0.0:
             conds.append(
                 Condition(
@@ -366,9 +380,9 @@ class SafetyNode(Node):
     def _maybe_lookahead(self, sample: ResponseSample) -> None:
         """Search the target speed ahead of need: while an earthquake alert is active or an
         index stands at CAUTION or above, so that a REDUCE_SPEED finds its target ready (or
-        soon); at most one search per ``period_s`` of model time."""
-        if self.lookahead is None or self.lookahead_busy:
-            return
+        soon); at most one search per ``period_s`` of model time; none under a latched STOP."""
+        if self.lookahead is None or self.lookahead_busy or self.policy.current.latched:
+            return  # (a latched STOP holds until dispatch acknowledges: nothing to search)
         concern = any(c.level >= CAUTION and c.cause != "waiting" for c in self.index_conds)
         if not (concern or self.alerts):
             return
@@ -399,6 +413,7 @@ class SafetyNode(Node):
                 self.target_mps = (
                     target if math.isnan(self.target_mps) else min(self.target_mps, target)
                 )
+                self.current_unsafe = unsafe_reason(tried[0], target)
                 self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
                 self._decide()
         except Exception as exc:  # a failed search must not pass as safe: it is reported

@@ -25,8 +25,13 @@ from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.limits import LimitSet
-from tstbi_ros.safety.policy import CAUTION, STOP, PolicyConfig
-from tstbi_ros.safety.triggers import AlertSeen, alert_conditions, index_conditions
+from tstbi_ros.safety.policy import CAUTION, REDUCE_SPEED, STOP, PolicyConfig
+from tstbi_ros.safety.triggers import (
+    AlertSeen,
+    alert_conditions,
+    index_conditions,
+    unsafe_reason,
+)
 
 _TRIGGERS = {0: "p_wave", 1: "accel_threshold", 2: "intensity"}
 RESPONSE_EVERY = 25  # 5 ms at dt = 0.2 ms: the simulator node's TrainResponse rate
@@ -38,6 +43,7 @@ class ClosedLoopResult:
     peak_ratios: dict[str, float]  # index -> peak evaluated value / limit over the run
     lookaheads: list[tuple[float, float, float, list]] = field(default_factory=list)
     # (model time, speed, target, what-ifs)
+    crossed: bool = False  # the last axle left the bridge within the run
     t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     speed_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -85,19 +91,26 @@ def run_closed_loop(
     monitor = SafetyMonitor(
         limits, s.span_starts_m[-1] + s.span_length_m, -consist.axle_offsets_m[-1]
     )
-    records = StationRecords(stations, fs)
+    records = StationRecords(stations, fs, wave_delays_s=scenario.wave_delays_s)
     detectors = [StationDetector(1.0 / fs, default_alert_config()) for _ in stations]
     train = TrainControl(braking, start_m, speed_mps)
     p_static = consist.static_wheel_loads()
     alerts: list[tuple[float, AlertSeen]] = []
     target = math.nan
+    current_unsafe = ""  # the last look-ahead's verdict on the current speed
     last_lookahead = -math.inf
+    tail_offset = consist.axle_offsets_m[-1]
+    bridge_end = s.span_starts_m[-1] + s.span_length_m
     result = ClosedLoopResult([], {})
     ts, vs = [], []
     index_conds: list[Condition] = []
 
     def conditions() -> list[Condition]:
         conds = list(index_conds)
+        if current_unsafe and target > 0.0:
+            conds.append(
+                Condition(REDUCE_SPEED, REDUCE_SPEED, "lookahead", current_unsafe, target)
+            )
         conds += alert_conditions([a for _, a in alerts], policy)
         if target == 0.0:
             conds.append(
@@ -156,6 +169,7 @@ def run_closed_loop(
             concern = any(c.level >= CAUTION and c.cause != "waiting" for c in index_conds)
             if (
                 lookahead is not None
+                and not adv_policy.current.latched  # nothing to change until acknowledged
                 and (concern or alerts)
                 and o.t_s - last_lookahead >= policy.lookahead.period_s
             ):
@@ -163,6 +177,7 @@ def run_closed_loop(
                 found, tried = lookahead.target_speed(records, o.t_s, o.front_m, sample.speed_mps)
                 result.lookaheads.append((o.t_s, sample.speed_mps, found, tried))
                 target = found if math.isnan(target) else min(target, found)
+                current_unsafe = unsafe_reason(tried[0], found)
                 index_conds = index_conditions(states, policy, target)
             adv = adv_policy.update(o.t_s, conditions())
             if adv is not None:
@@ -175,6 +190,12 @@ def run_closed_loop(
             engine.set_train_speed(o.t_s, train.v)
             ts.append(o.t_s)
             vs.append(train.v)
+            if train.x + tail_offset > bridge_end + 5.0:  # the last axle has left the bridge
+                result.crossed = True
+                break
+        else:
+            continue
+        break
     result.t_s, result.speed_mps = np.array(ts), np.array(vs)
     return result
 
@@ -184,12 +205,18 @@ def compare_loops(
     pga_g: float | None = 0.3,
     speed_kmh: float = 300.0,
     *,
+    scenario: str = "ground_motion",
     lookahead: bool = True,
     brake_from_s: float = math.inf,
-    out_dir=None,
 ) -> dict:
-    """Open and closed loop of the pipeline's default crossing (``tstbi pipeline``'s
-    scenario, irregularity and duration), with the peaks and the advisories of each."""
+    """Open and closed loop of one crossing of the default bridge under a packaged scenario
+    (``data/scenarios/<scenario>.toml``, its record replaced by ``record`` and scaled to
+    ``pga_g``), with the simulator node's irregularity sample and the peaks and advisories
+    of each. The train is placed so that at constant speed it enters the bridge as the
+    motion reaches the bridge's first station (the pipeline's case: 5 m before the bridge at
+    model time 0); a scenario whose motion reaches a station up the line first (early
+    warning) puts it that much further back, on an approach modelled long enough. The open
+    loop runs without the look-ahead (its advisories do not move the train)."""
     import tempfile
     from pathlib import Path
 
@@ -197,49 +224,72 @@ def compare_loops(
     from tstbi_ros.model.irregularity import sample_irregularity
     from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.train import build_consist
-    from tstbi_ros.pipeline import START_M, crossing_seconds, write_scenario
+    from tstbi_ros.pipeline import START_M, write_scenario
     from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
     from tstbi_ros.safety.policy import load_policy
 
     with tempfile.TemporaryDirectory() as tmp:
-        scenario = load_scenario(write_scenario(Path(out_dir or tmp), record, pga_g))
-    modal, consist = default_modal(), build_consist(None)
+        sc = load_scenario(write_scenario(Path(tmp), record, pga_g, base=scenario))
+    v = speed_kmh / 3.6
+    consist = build_consist(None)
+    length = -consist.axle_offsets_m[-1]
+    lead_s = 0.0
+    if sc.wave_delays_s is not None:  # the time from the first arrival to the bridge's
+        on_bridge = [d for st, d in zip(sc.stations, sc.wave_delays_s) if st.chainage_m >= 0]
+        lead_s = min(on_bridge) if on_bridge else 0.0
+    start = START_M - v * lead_s
+    approach = None
+    if start - length < -200.0:  # beyond the default 220 m of approach
+        approach = 100.0 * math.ceil((length - start + 60.0) / 100.0)
+    modal = default_modal(None, None, approach)
     s = modal.structure
+    bridge_end = s.span_starts_m[-1] + s.span_length_m
+    duration = min((bridge_end + length - start) / v + 0.2, (s.line_x_m[-1] - 15.0 - start) / v)
     # the simulator node's sample (its defaults: low, seed 1, from the start chainage)
     irr = sample_irregularity(
-        s.line_x_m[-1] - START_M, level="low", seed=1, x0_m=START_M + 1.0, taper_m=30.0
+        s.line_x_m[-1] - start, level="low", seed=1, x0_m=start + 1.0, taper_m=30.0
     )
     policy, limits = load_policy(), load_limit_set()
     la = (
-        build_lookahead(LookaheadSetup(None, "default", None, None, "low", 1, START_M))
+        build_lookahead(
+            LookaheadSetup(
+                None, "default", None, None, "low", 1, start, approach_length_m=approach
+            )
+        )
         if lookahead and policy.lookahead.enabled
         else None
     )
     out = {
+        "scenario": scenario,
         "record": record or "El Centro 1940 (embedded)",
         "pga_g": pga_g,
         "speed_kmh": speed_kmh,
-        "duration_s": crossing_seconds(speed_kmh),
+        "start_m": start,
+        "approach_length_m": approach,
+        "open_loop_duration_s": duration,
     }
     for name, open_loop in (("open_loop", True), ("closed_loop", False)):
         r = run_closed_loop(
-            scenario,
+            sc,
             modal=modal,
             consist=consist,
             limits=limits,
             policy=policy,
-            speed_mps=speed_kmh / 3.6,
-            duration_s=out["duration_s"],
-            start_m=START_M,
+            speed_mps=v,
+            # the closed loop runs until its own last axle has left the bridge
+            duration_s=duration if open_loop else sc.n_samples / sc.sample_rate_hz,
+            start_m=start,
             braking=BrakingParams(open_loop=open_loop),
             irregularity=irr,
-            lookahead=la,
+            lookahead=None if open_loop else la,
             brake_from_s=brake_from_s,
         )
         out[name] = {
             "peak_ratios": r.peak_ratios,
             "final_speed_kmh": r.final_speed_mps * 3.6,
+            "end_s": float(r.t_s[-1]) if r.t_s.size else math.nan,
+            "crossed": r.crossed,
             "advisories": [
                 {
                     "model_time_s": a.t_s,
@@ -248,6 +298,22 @@ def compare_loops(
                     "reason": a.reason,
                 }
                 for a in r.advisories
+            ],
+            "lookaheads": [
+                {
+                    "model_time_s": t,
+                    "speed_kmh": sp * 3.6,
+                    "target_kmh": tg * 3.6,
+                    "what_ifs": [
+                        {
+                            "speed_kmh": w.speed_mps * 3.6,
+                            "safe": w.safe,
+                            "peak_ratio": max(w.peak_ratios.values(), default=0.0),
+                        }
+                        for w in tried
+                    ],
+                }
+                for t, sp, tg, tried in r.lookaheads
             ],
         }
     return out

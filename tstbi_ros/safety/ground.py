@@ -1,6 +1,11 @@
 """The ground motion as the safety node keeps it: per station the samples received (bounded),
 whether it has subsided (for releasing a latched STOP), and the support accelerations of a
-look-ahead window, continued beyond the newest sample by repeating its last window."""
+look-ahead window, continued beyond the newest sample by a forecast:
+
+- wave passage known (the scenario's stations share one motion arriving with known delays):
+  a station's future is the motion already recorded at a station the waves reach earlier,
+  shifted by the difference of the delays (early warning from stations up the line);
+- beyond that, persistence: the station's last window repeats."""
 
 from __future__ import annotations
 
@@ -11,8 +16,15 @@ import numpy as np
 
 class StationRecords:
     def __init__(
-        self, stations: list[tuple[str, float]], sample_rate_hz: float, keep_s: float = 120.0
+        self,
+        stations: list[tuple[str, float]],
+        sample_rate_hz: float,
+        keep_s: float = 120.0,
+        wave_delays_s: tuple[float, ...] | None = None,
     ) -> None:
+        if wave_delays_s is not None and len(wave_delays_s) != len(stations):
+            raise ValueError(f"{len(wave_delays_s)} wave delays for {len(stations)} stations")
+        self.delays = None if wave_delays_s is None else np.asarray(wave_delays_s, float)
         self.ids = [sid for sid, _ in stations]
         self.chainages = np.array([ch for _, ch in stations], dtype=float)
         self.fs = sample_rate_hz
@@ -71,7 +83,7 @@ class StationRecords:
     ) -> np.ndarray:
         """(n, 2 n_supports) lateral/vertical accelerations at the sample times of [t0, t1]
         for each support from its nearest station; before the first sample zero, beyond the
-        newest the last ``forecast_window_s`` repeats (persistence forecast)."""
+        newest the forecast (see the module docstring)."""
         k0, k1 = int(math.floor(t0_s * self.fs)), int(math.ceil(t1_s * self.fs))
         idx = np.arange(k0, k1 + 1)
         out = np.zeros((idx.size, 2 * support_x_m.size))
@@ -89,6 +101,21 @@ class StationRecords:
                     series[known] = a[idx[known] - base]
                     ahead = idx >= nxt
                     series[ahead] = tail[(idx[ahead] - nxt) % w]
+                self._from_earlier_station(i, idx, series)
                 per_station[i] = series
             out[:, 2 * s : 2 * s + 2] = per_station[i]
         return out
+
+    def _from_earlier_station(self, i: int, idx: np.ndarray, series: np.ndarray) -> None:
+        """Overwrite the samples of station ``i`` beyond its newest with the motion recorded
+        at the station the waves reach first, delayed by the difference of arrivals."""
+        if self.delays is None:
+            return
+        j = int(np.argmin(self.delays))
+        if j == i or not self._xyz[j]:
+            return
+        shift = int(round((self.delays[i] - self.delays[j]) * self.fs))
+        src = idx - shift
+        use = (idx >= self._next[i]) & (src >= self._base[j]) & (src < self._next[j])
+        if use.any():
+            series[use] = self.samples(j)[src[use] - self._base[j], 1:3]

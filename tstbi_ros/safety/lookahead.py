@@ -14,6 +14,7 @@ target is the highest safe candidate of v_now - k step (k = 1, 2, ...) down to
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,24 +58,55 @@ class SpeedLookahead:
         self.p_static = consist.static_wheel_loads()
 
     def run(
-        self, records: StationRecords, t_now_s: float, front_m: float, speed_mps: float
+        self,
+        records: StationRecords,
+        t_now_s: float,
+        front_m: float,
+        speed_mps: float,
+        current_speed_mps: float | None = None,
     ) -> WhatIf:
+        """One what-if at candidate ``speed_mps``. On the bridge (the leading axle at most
+        ``approach_lead_m`` before it) the train runs at the candidate from ``warmup_s``
+        before now for ``horizon_s`` beyond now. Before the bridge the train follows the
+        braking it would do from ``current_speed_mps`` (service braking toward the
+        candidate after the brake delay) and the crossing ahead is simulated: from
+        ``warmup_s`` before the leading axle is ``approach_lead_m`` from the bridge until the
+        last axle has left it (at most ``max_window_s``); a train that stops before that is
+        safe."""
         import time
 
         wall0 = time.perf_counter()
         cfg = self.cfg
-        k0 = max(0, int(np.floor((t_now_s - cfg.warmup_s) * records.fs)))
-        t0 = k0 / records.fs
+        v_now = speed_mps if current_speed_mps is None else current_speed_mps
+        plan = BrakingPlan(
+            t_now_s, front_m, v_now, speed_mps, cfg.service_brake_mps2, cfg.brake_delay_s
+        )
+        if front_m >= -cfg.approach_lead_m:  # on the bridge: the candidate speed from t0
+            k0 = max(0, int(np.floor((t_now_s - cfg.warmup_s) * records.fs)))
+            t0 = k0 / records.fs
+            t_end = t_now_s + cfg.horizon_s
+            t_count = t_now_s
+            path = TrainPath(
+                front_m - speed_mps * (t_now_s - t0), np.array([0.0]), np.array([speed_mps])
+            )
+        else:  # approaching: the crossing ahead under the braking plan
+            t_near = plan.time_at(-cfg.approach_lead_m)
+            if not math.isfinite(t_near):  # stops before the bridge
+                return WhatIf(speed_mps, {}, True, time.perf_counter() - wall0)
+            tail_room = self.modal.structure.line_x_m[0] - self.consist.axle_offsets_m[-1] + 1.0
+            t0 = max(t_near - cfg.warmup_s, t_now_s, plan.time_at(tail_room))
+            t0 = np.floor(t0 * records.fs) / records.fs
+            t_count = t0 + min(cfg.warmup_s, t_near - t0)
+            t_leave = plan.time_at(self.bridge_end - self.consist.axle_offsets_m[-1])
+            t_end = min(t_leave + 0.2, t0 + cfg.max_window_s)
+            times, speeds = plan.profile(t0)
+            path = TrainPath(plan.position_at(t0), times, speeds)
         # the support motion integrated from the start of the record as the simulator does, so
         # that velocities and displacements at t0 are the real ones; what-if time 0 = record t0
-        accel = records.support_accelerations(
-            0.0, t_now_s + cfg.horizon_s, self.support_x, cfg.forecast_window_s
-        )
+        accel = records.support_accelerations(0.0, t_end, self.support_x, cfg.forecast_window_s)
         ground = SupportMotion.causal(accel, 1.0 / records.fs, t0_s=-t0)
-        start = front_m - speed_mps * (t_now_s - t0)
-        path = TrainPath(start, np.array([0.0]), np.array([speed_mps]))
         sim = Simulation(self.modal, self.consist, path, self.irr, ground, self.dt)
-        n = int(round((t_now_s + cfg.horizon_s - t0) / self.dt))
+        n = round((t_end - t0) / self.dt)
         monitor = SafetyMonitor(self.limits, self.bridge_end, -self.consist.axle_offsets_m[-1])
         peaks = {ix.name: 0.0 for ix in self.limits.indices if not ix.comfort_only}
         try:
@@ -86,7 +118,7 @@ class SpeedLookahead:
                 ResponseSample(
                     o.t_s,
                     o.front_m,
-                    speed_mps,
+                    path.speed(o.t_s),
                     self.consist.n_cars,
                     o.p_n,
                     o.q_n,
@@ -96,7 +128,7 @@ class SpeedLookahead:
                     o.carbody_acc_z,
                 )
             )
-            if o.t_s + t0 < t_now_s:
+            if o.t_s + t0 < t_count:
                 continue
             for st in states:
                 if st.name in peaks:
@@ -133,11 +165,13 @@ class SpeedLookahead:
     def target_speed(
         self, records: StationRecords, t_now_s: float, front_m: float, speed_mps: float
     ) -> tuple[float, list[WhatIf]]:
-        """(target speed in m/s, 0 if none is safe; the what-ifs run). The candidates are
-        searched on the premise that a speed safe under this forecast is safe below it too:
-        the highest first, then the lowest, then bisection between them (at most
-        2 + log2(n) what-ifs instead of n)."""
+        """(target speed in m/s, 0 if none is safe; the what-ifs run, the current speed's
+        first). The current speed is tried first (unsafe: the safety node asks for
+        REDUCE_SPEED at once); the candidates below it are searched on the premise that a
+        speed safe under this forecast is safe below it too: the highest first, then the
+        lowest, then bisection between them (at most 2 + log2(n) what-ifs instead of n)."""
         step, v_min = self.cfg.step_kmh / 3.6, self.cfg.min_speed_kmh / 3.6
+        current = self.run(records, t_now_s, front_m, speed_mps, speed_mps)
         cands = []
         v = speed_mps - step
         while v >= v_min - 1e-9:
@@ -147,14 +181,14 @@ class SpeedLookahead:
 
         def safe(i: int) -> bool:
             if i not in runs:
-                runs[i] = self.run(records, t_now_s, front_m, cands[i])
+                runs[i] = self.run(records, t_now_s, front_m, cands[i], speed_mps)
             return runs[i].safe
 
         def tried() -> list[WhatIf]:
-            return [runs[i] for i in sorted(runs)]
+            return [current] + [runs[i] for i in sorted(runs)]
 
         if not cands:
-            return 0.0, []
+            return (speed_mps if current.safe else 0.0), tried()
         if safe(0):
             return cands[0], tried()
         if not safe(len(cands) - 1):
@@ -170,6 +204,69 @@ class SpeedLookahead:
 
 
 @dataclass(frozen=True)
+class BrakingPlan:
+    """The train from (t_now, x_now, v_now): the speed held for ``delay_s``, then braking at
+    ``decel_mps2`` down to ``target_mps``, then held (the train node's REDUCE_SPEED)."""
+
+    t_now: float
+    x_now: float
+    v_now: float
+    target_mps: float
+    decel_mps2: float
+    delay_s: float
+
+    def _phases(self) -> list[tuple[float, float, float]]:
+        """(start time, start speed, acceleration) of each phase."""
+        t1 = self.t_now + self.delay_s
+        dv = max(self.v_now - self.target_mps, 0.0)
+        t2 = t1 + dv / self.decel_mps2
+        return [
+            (self.t_now, self.v_now, 0.0),
+            (t1, self.v_now, -self.decel_mps2),
+            (t2, self.v_now - dv, 0.0),
+        ]
+
+    def position_at(self, t: float) -> float:
+        x = self.x_now
+        ph = self._phases()
+        for k, (ts, vs, a) in enumerate(ph):
+            te = ph[k + 1][0] if k + 1 < len(ph) else math.inf
+            if t <= ts:
+                break
+            d = min(t, te) - ts
+            x += vs * d + 0.5 * a * d * d
+        return x
+
+    def time_at(self, x: float) -> float:
+        """When the leading axle reaches chainage x (inf: never; before now: now)."""
+        if x <= self.x_now:
+            return self.t_now
+        ph = self._phases()
+        for k, (ts, vs, a) in enumerate(ph):
+            te = ph[k + 1][0] if k + 1 < len(ph) else math.inf
+            xs = self.position_at(ts)
+            xe = self.position_at(te) if math.isfinite(te) else math.inf
+            if x > xe:
+                continue
+            if a == 0.0:
+                return ts + (x - xs) / vs if vs > 0 else math.inf
+            disc = vs * vs + 2 * a * (x - xs)
+            return ts + (-vs + math.sqrt(max(disc, 0.0))) / a
+        return math.inf
+
+    def profile(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
+        """The speed as (times, speeds) from ``t0`` (what-if time 0) for :class:`TrainPath`."""
+        pts = [(max(ts - t0, 0.0), vs) for ts, vs, _ in self._phases()]
+        ph = self._phases()
+        v_t0 = ph[0][1]
+        for ts, vs, a in ph:
+            if ts <= t0:
+                v_t0 = vs + a * (t0 - ts)
+        pts = [(0.0, v_t0)] + [(t, v) for t, v in pts if t > 0.0]
+        return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+
+
+@dataclass(frozen=True)
 class LookaheadSetup:
     """What a look-ahead process needs to build its model (picklable)."""
 
@@ -181,6 +278,7 @@ class LookaheadSetup:
     irregularity_seed: int
     start_m: float
     niceness: int = 10
+    approach_length_m: float | None = None  # None: the bridge file's
 
 
 def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
@@ -190,7 +288,7 @@ def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
     from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.policy import load_policy
 
-    modal = default_modal()
+    modal = default_modal(None, None, setup.approach_length_m)
     irr = None
     if setup.irregularity != "none":  # the simulator's sample: same origin, length and seed
         irr = sample_irregularity(

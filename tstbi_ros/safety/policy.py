@@ -71,6 +71,10 @@ class Lookahead:
     margin: float
     duty_cycle: float
     period_s: float
+    approach_lead_m: float
+    max_window_s: float
+    service_brake_mps2: float
+    brake_delay_s: float
 
 
 @dataclass(frozen=True)

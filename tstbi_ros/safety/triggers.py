@@ -209,3 +209,15 @@ def alert_conditions(alerts: list[AlertSeen], cfg: PolicyConfig) -> list[Conditi
             )
             break
     return out
+
+
+def unsafe_reason(current, target_mps: float) -> str:
+    """Why the look-ahead's what-if at the current speed demands REDUCE_SPEED ('' if safe)."""
+    if current.safe:
+        return ""
+    name, ratio = max(current.peak_ratios.items(), key=lambda kv: kv[1])
+    better = f"; {target_mps * 3.6:.0f} km/h keeps them lower" if target_mps > 0 else ""
+    return (
+        f"what-if at {current.speed_mps * 3.6:.0f} km/h: {name} predicted at "
+        f"{100 * ratio:.0f} % of its limit{better}"
+    )

@@ -1,0 +1,80 @@
+"""The closed loop without ROS (issue 6): the braking plans the look-ahead assumes, the
+early-warning forecast of the bridge's motion from a station up the line, and the closed
+loop against the open loop on the early-warning scenario."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tstbi_ros.model.simulation import TrainPath
+from tstbi_ros.safety.ground import StationRecords
+from tstbi_ros.safety.lookahead import BrakingPlan
+
+
+def test_braking_plan_is_the_train_nodes_braking():
+    """Hold for the delay, brake at a constant rate to the target, hold: position, time and
+    the speed profile agree with each other and with the closed form."""
+    plan = BrakingPlan(
+        t_now=2.0, x_now=-1000.0, v_now=80.0, target_mps=60.0, decel_mps2=0.5, delay_s=0.5
+    )
+    # braking from 2.5 s to 42.5 s; then 60 m/s
+    assert plan.position_at(2.5) == pytest.approx(-1000.0 + 40.0)
+    x_end_braking = -1000.0 + 40.0 + (80.0 + 60.0) / 2 * 40.0
+    assert plan.position_at(42.5) == pytest.approx(x_end_braking)
+    assert plan.position_at(52.5) == pytest.approx(x_end_braking + 600.0)
+    for t in (2.0, 2.3, 10.0, 42.5, 50.0):
+        assert plan.time_at(plan.position_at(t)) == pytest.approx(t, abs=1e-9)
+    times, speeds = plan.profile(5.0)  # what-if time 0 = model time 5 s
+    path = TrainPath(plan.position_at(5.0), times, speeds)
+    for t in np.linspace(0.0, 50.0, 11):
+        expected = max(60.0, 80.0 - 0.5 * max(0.0, t + 5.0 - 2.5))
+        assert path.speed(t) == pytest.approx(expected)
+    stop = BrakingPlan(0.0, -100.0, 20.0, 0.0, 1.0, 0.0)  # stands after 200 m
+    assert stop.position_at(100.0) == pytest.approx(100.0)
+    assert math.isinf(stop.time_at(150.0))
+
+
+def test_forecast_from_a_station_up_the_line():
+    """With wave passage known, the bridge station's future is the early station's past,
+    shifted by the difference of the arrival delays; without it, persistence."""
+    fs = 200.0
+    delays = (0.0, 3.0)  # the waves reach station B 3 s after station A
+    rng = np.random.default_rng(0)
+    motion = rng.normal(size=(int(10 * fs), 3))
+    shift = int(3 * fs)
+    for known in (delays, None):
+        rec = StationRecords([("A", -9000.0), ("B", 0.0)], fs, wave_delays_s=known)
+        n = int(5 * fs)  # 5 s of stream: A has seen the motion for 5 s, B for 2 s
+        b = np.vstack([np.zeros((shift, 3)), motion])[:n]
+        rec.add("A", 0, *motion[:n].T)
+        rec.add("B", 0, *b.T)
+        acc = rec.support_accelerations(0.0, 7.0, np.array([0.0]), 2.0)
+        future = acc[n : int(7 * fs), 0]  # lateral at B from 5 s to 7 s
+        if known:
+            np.testing.assert_allclose(future, motion[n - shift : int(7 * fs) - shift, 1])
+        else:  # the last 2 s of B repeat
+            np.testing.assert_allclose(future[: int(2 * fs)], b[n - int(2 * fs) : n, 1])
+
+
+def test_early_warning_closed_loop_keeps_the_indices_within_limits():
+    """Issue 6: the train at 300 km/h meets El Centro at 0.3 g on the bridge (seed 000's
+    case) with 18 s of warning from a station up the line. At constant speed it exceeds
+    its limits; in closed loop the look-ahead's what-ifs on the forecast motion ask for
+    REDUCE_SPEED, then STOP, before the train reaches the bridge, and the peaks stay within
+    the limits. Decisions at once (no compute latency): ~2 min of one core."""
+    from tstbi_ros.safety.closed_loop import compare_loops
+
+    res = compare_loops(scenario="early_warning", pga_g=0.3, speed_kmh=300.0)
+    safety = ("derailment_factor", "wheel_unloading", "wheelset_lateral_force")
+    open_, closed = res["open_loop"], res["closed_loop"]
+    assert open_["crossed"] and closed["crossed"]  # both crossings complete
+    assert max(open_["peak_ratios"][k] for k in safety) > 1.0, open_["peak_ratios"]
+    assert all(closed["peak_ratios"][k] < 1.0 for k in safety), closed["peak_ratios"]
+    acts = [a for a in closed["advisories"] if a["level"] in ("REDUCE_SPEED", "STOP")]
+    # the first action: the what-if at the current speed, long before the train is on the
+    # bridge (it would reach it at 18 s)
+    assert acts and acts[0]["model_time_s"] < 10.0 and "what-if" in acts[0]["reason"], acts
+    assert closed["final_speed_kmh"] < 250.0  # braking did the work
