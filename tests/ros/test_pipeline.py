@@ -37,3 +37,16 @@ def test_weak_knet_record_never_above_caution(tmp_path):
     assert max(levels) <= 1, [(a.level, a.reason) for a in adv]
     assert levels[0] == 1 and 0 in levels  # PROCEED once healthy, not before
     assert "x and z are zero" in log  # a single-component record, said in the log
+
+
+def test_the_core_loop_decides_as_the_pipeline(tmp_path):
+    """The closed loop without ROS (``tstbi closed-loop``) is the same core: on the default
+    crossing its first REDUCE_SPEED or STOP comes at the model time the pipeline's does."""
+    from tstbi_ros.safety.closed_loop import compare_loops
+
+    out, log, adv = _run(tmp_path, "--open-loop")
+    first = next(a for a in adv if a.level >= 2)
+    core = compare_loops(lookahead=False)["open_loop"]["advisories"]
+    first_core = next(a for a in core if a["level"] in ("REDUCE_SPEED", "STOP"))
+    assert abs(first.model_time_s - first_core["model_time_s"]) < 0.05, (first, first_core)
+    assert ("REDUCE_SPEED", "STOP")[first.level - 2] == first_core["level"]
