@@ -63,6 +63,13 @@ def run_pipeline_bench(
             f"p50 {full['decision_latency_p50_ms']:.2f} ms, p99 "
             f"{full['decision_latency_p99_ms']:.2f} ms, max {full['decision_latency_max_ms']:.2f} ms"
         )
+    if full.get("response_to_decision_p50_ms") is not None:
+        print(
+            f"  of which the safety node's own (response published -> decision published): "
+            f"p50 {full['response_to_decision_p50_ms']:.2f} ms, p99 "
+            f"{full['response_to_decision_p99_ms']:.2f} ms, max "
+            f"{full['response_to_decision_max_ms']:.2f} ms"
+        )
     for a in full["advisories"]:
         print(
             f"  advisory level {a['level']} at model t {a['model_time_s']:.2f} s: "
@@ -215,8 +222,20 @@ def _measure(
             f"{key}_max_ms": float(lat.max()) if lat.size else None,
         }
 
+    def own_share(events) -> np.ndarray:
+        """From the simulator's response to the decision on it (the safety node's own
+        time, whatever the simulator's lateness)."""
+        sent = {round(t * fs): stamp for t, stamp, *_ in responses if np.isfinite(t)}
+        out = [
+            (stamp - sent[round(t * fs)]) * 1e-6
+            for t, stamp, *_ in events
+            if np.isfinite(t) and round(t * fs) in sent
+        ]
+        return np.asarray(out)
+
     lat = latencies(responses)
     dec = latencies(decisions)
+    own = own_share(decisions)
     adv = latencies(advisories)
     result = {
         "block_samples": block_samples,
@@ -226,6 +245,7 @@ def _measure(
         **stats(lat, "latency"),
         "decisions": int(dec.size),
         **stats(dec, "decision_latency"),
+        **stats(own, "response_to_decision"),
         "advisories": [
             {"model_time_s": t, "level": lv, "latency_ms": float(x)}
             for (t, _, lv), x in zip(
