@@ -104,6 +104,29 @@ def spin_nodes(nodes: list, executor, required: list | None = None) -> int:
     return code
 
 
+def raise_priority(kind: str, priority: int) -> str:
+    """A real-time round-robin priority for this process and the threads it starts from
+    here on (the DDS threads too; not its child processes): the simulator and the safety
+    node are clocked by the ground motion and must not wait behind best-effort work (a
+    look-ahead, a recorder, a shell). Not on a single core (a flat-out replay would starve
+    the rest) nor with ``TSTBI_REALTIME=0``; falls back to a lower nice value, then to
+    nothing. Returns what it got."""
+    if os.environ.get("TSTBI_REALTIME", "1") == "0":
+        return "normal priority (TSTBI_REALTIME=0)"
+    if (os.cpu_count() or 1) >= 2:
+        try:
+            policy = os.SCHED_RR | getattr(os, "SCHED_RESET_ON_FORK", 0)
+            os.sched_setscheduler(0, policy, os.sched_param(priority))
+            return f"real-time priority SCHED_RR {priority}"
+        except (AttributeError, OSError):
+            pass
+    try:
+        os.nice(-5)
+        return "nice -5 (no real-time priority here)"
+    except OSError:
+        return "normal priority (neither real-time nor a lower nice value allowed)"
+
+
 def run_node(kind: str, argv: list[str]) -> int:
     """Run one node of ``kind`` with ROS arguments ``argv`` (``--ros-args -p k:=v ...``)."""
     ensure_localhost_discovery()
@@ -120,6 +143,8 @@ def run_node(kind: str, argv: list[str]) -> int:
         os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(
             importlib.resources.files("tstbi_ros") / "data" / "dds" / profile
         )
+    priority = getattr(cls, "REALTIME_PRIORITY", None)
+    got = raise_priority(kind, priority) if priority else ""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -133,6 +158,8 @@ def run_node(kind: str, argv: list[str]) -> int:
     try:
         try:
             node = cls()
+            if got:
+                node.get_logger().info(got)
         except ParameterError as exc:
             _log_error(str(exc))
             return EXIT_USAGE

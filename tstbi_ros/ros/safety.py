@@ -92,6 +92,8 @@ POSITION_TOLERANCE_M = 5.0  # a TrainState further than this from its own kinema
 
 
 class SafetyNode(Node):
+    REALTIME_PRIORITY = 10  # below the simulator it waits for; its look-ahead runs SCHED_IDLE
+
     def __init__(self, node_name: str = "safety", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         p = self.params = declare_parameters(self, PARAMS)

@@ -49,6 +49,8 @@ RELIABLE_DEEP = QoSProfile(
 
 
 class SimulatorNode(Node):
+    REALTIME_PRIORITY = 20  # see nodes.raise_priority: the model keeps pace with the samples
+
     def __init__(self, node_name: str = "simulator", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         p = self.params = declare_parameters(self, PARAMS)
