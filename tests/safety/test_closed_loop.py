@@ -4,7 +4,10 @@ loop against the open loop on the early-warning scenario."""
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -78,3 +81,22 @@ def test_early_warning_closed_loop_keeps_the_indices_within_limits():
     # bridge (it would reach it at 18 s)
     assert acts and acts[0]["model_time_s"] < 10.0 and "what-if" in acts[0]["reason"], acts
     assert closed["final_speed_kmh"] < 250.0  # braking did the work
+
+
+def test_closed_loop_command_prints_both_loops():
+    """``tstbi closed-loop`` on the default crossing: both loops, their advisories and the
+    peaks (the seed case: REDUCE_SPEED then STOP, the peak H over its limit either way)."""
+    r = subprocess.run(
+        [sys.executable, "-m", "tstbi_ros", "closed-loop", "--no-lookahead", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads(r.stdout)
+    for name in ("open_loop", "closed_loop"):
+        levels = [a["level"] for a in res[name]["advisories"]]
+        assert levels[0] == "CAUTION" and "STOP" in levels, levels
+        assert res[name]["peak_ratios"]["wheelset_lateral_force"] > 1.0
+    assert res["closed_loop"]["final_speed_kmh"] < res["open_loop"]["final_speed_kmh"]
