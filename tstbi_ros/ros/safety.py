@@ -415,7 +415,7 @@ class SafetyNode(Node):
                 self.target_mps = (
                     target if math.isnan(self.target_mps) else min(self.target_mps, target)
                 )
-                self.current_unsafe = unsafe_reason(tried[0], target)
+                self.current_unsafe = unsafe_reason(tried, target)
                 self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
                 self._decide()
         except Exception as exc:  # a failed search must not pass as safe: it is reported

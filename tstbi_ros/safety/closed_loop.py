@@ -177,7 +177,7 @@ def run_closed_loop(
                 found, tried = lookahead.target_speed(records, o.t_s, o.front_m, sample.speed_mps)
                 result.lookaheads.append((o.t_s, sample.speed_mps, found, tried))
                 target = found if math.isnan(target) else min(target, found)
-                current_unsafe = unsafe_reason(tried[0], found)
+                current_unsafe = unsafe_reason(tried, found)
                 index_conds = index_conditions(states, policy, target)
             adv = adv_policy.update(o.t_s, conditions())
             if adv is not None:

@@ -15,7 +15,7 @@ target is the highest safe candidate of v_now - k step (k = 1, 2, ...) down to
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,6 +36,7 @@ class WhatIf:
     peak_ratios: dict[str, float]  # safety index -> peak evaluated value / limit over horizon
     safe: bool
     wall_s: float
+    current: bool = False  # the what-if at the train's current speed
 
 
 class SpeedLookahead:
@@ -165,13 +166,18 @@ class SpeedLookahead:
     def target_speed(
         self, records: StationRecords, t_now_s: float, front_m: float, speed_mps: float
     ) -> tuple[float, list[WhatIf]]:
-        """(target speed in m/s, 0 if none is safe; the what-ifs run, the current speed's
-        first). The current speed is tried first (unsafe: the safety node asks for
-        REDUCE_SPEED at once); the candidates below it are searched on the premise that a
+        """(target speed in m/s, 0 if none is safe; the what-ifs run). A train before the
+        bridge is tried first at its current speed (unsafe: the safety node asks for
+        REDUCE_SPEED at once; on the bridge the indices' own triggers are quicker, and the
+        search is not slowed by it); the candidates below it are searched on the premise that a
         speed safe under this forecast is safe below it too: the highest first, then the
         lowest, then bisection between them (at most 2 + log2(n) what-ifs instead of n)."""
         step, v_min = self.cfg.step_kmh / 3.6, self.cfg.min_speed_kmh / 3.6
-        current = self.run(records, t_now_s, front_m, speed_mps, speed_mps)
+        current = None
+        if front_m < -self.cfg.approach_lead_m:  # approaching: nothing else would warn
+            current = replace(
+                self.run(records, t_now_s, front_m, speed_mps, speed_mps), current=True
+            )
         cands = []
         v = speed_mps - step
         while v >= v_min - 1e-9:
@@ -185,10 +191,10 @@ class SpeedLookahead:
             return runs[i].safe
 
         def tried() -> list[WhatIf]:
-            return [current] + [runs[i] for i in sorted(runs)]
+            return ([current] if current else []) + [runs[i] for i in sorted(runs)]
 
         if not cands:
-            return (speed_mps if current.safe else 0.0), tried()
+            return (speed_mps if current and current.safe else 0.0), tried()
         if safe(0):
             return cands[0], tried()
         if not safe(len(cands) - 1):

@@ -211,9 +211,11 @@ def alert_conditions(alerts: list[AlertSeen], cfg: PolicyConfig) -> list[Conditi
     return out
 
 
-def unsafe_reason(current, target_mps: float) -> str:
-    """Why the look-ahead's what-if at the current speed demands REDUCE_SPEED ('' if safe)."""
-    if current.safe:
+def unsafe_reason(tried: list, target_mps: float) -> str:
+    """Why the look-ahead's what-if at the current speed (among ``tried``) demands
+    REDUCE_SPEED ('' if it is safe or was not run)."""
+    current = next((w for w in tried if getattr(w, "current", False)), None)
+    if current is None or current.safe:
         return ""
     name, ratio = max(current.peak_ratios.items(), key=lambda kv: kv[1])
     better = f"; {target_mps * 3.6:.0f} km/h keeps them lower" if target_mps > 0 else ""
