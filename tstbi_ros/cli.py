@@ -250,7 +250,12 @@ def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
         print("tstbi pipeline: --speed and --pga must be > 0", file=sys.stderr)
         return EXIT_USAGE
     return run_pipeline(
-        Path(ns.out), record=ns.record, pga_g=ns.pga, speed_kmh=ns.speed, open_loop=ns.open_loop
+        Path(ns.out),
+        record=ns.record,
+        pga_g=ns.pga,
+        speed_kmh=ns.speed,
+        open_loop=ns.open_loop,
+        scenario_name=ns.scenario,
     )
 
 
@@ -418,6 +423,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pga", type=float, help="scale to this peak horizontal acceleration (g)")
     p.add_argument("--speed", type=float, default=300.0, help="train speed (km/h)")
     p.add_argument("--open-loop", action="store_true", help="the train keeps its speed")
+    p.add_argument(
+        "--scenario",
+        default="ground_motion",
+        help="packaged scenario: ground_motion (default) or early_warning",
+    )
     p.add_argument("--out", required=True, help="output folder (bag, summary.json)")
     p.set_defaults(func=_cmd_pipeline)
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 from tstbi_ros.datafiles import load_packaged
@@ -65,20 +66,48 @@ def write_scenario(
     return path
 
 
-def crossing_seconds(speed_kmh: float) -> float:
-    """Until the last axle has left the bridge (+0.2 s), at most until the leading axle
-    nears the end of the modelled approach (beyond it the track is rigid ground, and the
-    change of track model jolts the wheels)."""
+@dataclass(frozen=True)
+class Crossing:
+    """Where the train starts and what is modelled for one crossing under a scenario."""
+
+    start_m: float  # leading axle at model time 0
+    approach_length_m: float | None  # None: the bridge file's
+    seconds: float  # until the last axle has left the bridge at the initial speed
+
+
+def crossing_setup(scenario, speed_kmh: float) -> Crossing:
+    """The train placed so that at constant speed it enters the bridge as the motion reaches
+    the bridge's first station: 5 m before the bridge at model time 0 (seed 000) when the
+    motion reaches the bridge first; further back by the lead of a station up the line
+    (early warning), with an approach modelled long enough. The run lasts until the last
+    axle has left the bridge (+0.2 s), at most until the leading axle nears the end of the
+    modelled approach (beyond it the track is rigid ground, and the change of track model
+    jolts the wheels)."""
     from tstbi_ros.model.params import load_bridge
     from tstbi_ros.model.train import build_consist
 
     layout = load_bridge().layout
-    end = layout.spans * layout.span_length_m
     length = -build_consist(None).axle_offsets_m[-1]
     v = speed_kmh / 3.6
-    return min(
-        (end + length - START_M) / v + 0.2, (end + layout.approach_length_m - 15.0 - START_M) / v
-    )
+    lead_s = 0.0
+    if scenario is not None and scenario.wave_delays_s is not None:
+        on_bridge = [
+            d for st, d in zip(scenario.stations, scenario.wave_delays_s) if st.chainage_m >= 0
+        ]
+        lead_s = min(on_bridge) if on_bridge else 0.0
+    start = START_M - v * lead_s
+    approach = None
+    if start - length < -(layout.approach_length_m - 20.0):
+        approach = 100.0 * math.ceil((length - start + 60.0) / 100.0)
+    end = layout.spans * layout.span_length_m
+    far = end + (approach or layout.approach_length_m) - 15.0
+    seconds = min((end + length - start) / v + 0.2, (far - start) / v)
+    return Crossing(start, approach, seconds)
+
+
+def crossing_seconds(speed_kmh: float) -> float:
+    """The default crossing's duration (see :func:`crossing_setup`)."""
+    return crossing_setup(None, speed_kmh).seconds
 
 
 def pipeline_config(
@@ -88,8 +117,11 @@ def pipeline_config(
     open_loop: bool,
     seconds: float,
     safety_params: dict | None = None,
+    start_m: float = START_M,
+    approach_length_m: float | None = None,
 ) -> LaunchConfig:
     common = {"scenario": str(scenario)}
+    model = {"start_m": start_m, "approach_length_m": approach_length_m or 0.0}
     return LaunchConfig(
         source=Path("<pipeline>"),
         nodes=(
@@ -99,12 +131,12 @@ def pipeline_config(
             NodeSpec(
                 "safety",
                 "safety",
-                parameters={**common, "start_m": START_M, **(safety_params or {})},
+                parameters={**common, **model, **(safety_params or {})},
             ),
             NodeSpec(
                 "train",
                 "train",
-                parameters={"start_m": START_M, "speed_kmh": speed_kmh, "open_loop": open_loop},
+                parameters={"start_m": start_m, "speed_kmh": speed_kmh, "open_loop": open_loop},
             ),
             NodeSpec(
                 "simulator",
@@ -112,7 +144,7 @@ def pipeline_config(
                 required=True,
                 parameters={
                     **common,
-                    "start_m": START_M,
+                    **model,
                     "speed_kmh": speed_kmh,
                     "exit_at_end": True,
                     "publish_rate_hz": 200.0,
@@ -190,6 +222,7 @@ def run_pipeline(
     speed_kmh: float = 300.0,
     open_loop: bool = False,
     safety_params: dict | None = None,
+    scenario_name: str = "ground_motion",
 ) -> int:
     ensure_localhost_discovery()
     if (out / "bag").exists():
@@ -197,15 +230,36 @@ def run_pipeline(
     out.mkdir(parents=True, exist_ok=True)
     if record is None and pga_g is None:
         pga_g = 0.3
-    scenario = write_scenario(out, record, pga_g)
-    seconds = crossing_seconds(speed_kmh)
+    from tstbi_ros.groundmotion.scenario import load_scenario
+    from tstbi_ros.model.run import default_modal
+
+    scenario = write_scenario(out, record, pga_g, base=scenario_name)
+    crossing = crossing_setup(load_scenario(scenario), speed_kmh)
+    seconds = crossing.seconds
+    if crossing.approach_length_m and not open_loop:
+        # a train that brakes on a long approach crosses later: run until its last axle
+        # would leave the bridge at 70 % of the speed
+        seconds = (seconds - 0.2) / 0.7 + 0.2
     what = record or "El Centro 1940 (embedded)"
     print(
-        f"[pipeline] {what}{f' at {pga_g:g} g' if pga_g else ''}, {speed_kmh:g} km/h, "
-        f"{'open' if open_loop else 'closed'} loop, {seconds:.1f} s of crossing -> {out}"
+        f"[pipeline] {scenario_name}: {what}{f' at {pga_g:g} g' if pga_g else ''}, "
+        f"{speed_kmh:g} km/h from {crossing.start_m:.0f} m, "
+        f"{'open' if open_loop else 'closed'} loop, {seconds:.1f} s -> {out}"
     )
+    if crossing.approach_length_m:  # every node needs this basis: built once, before them
+        print(f"[pipeline] modal basis with {crossing.approach_length_m:.0f} m of approach")
+        default_modal(None, None, crossing.approach_length_m)
     code = Launcher(
-        pipeline_config(out, scenario, speed_kmh, open_loop, seconds, safety_params)
+        pipeline_config(
+            out,
+            scenario,
+            speed_kmh,
+            open_loop,
+            seconds,
+            safety_params,
+            crossing.start_m,
+            crossing.approach_length_m,
+        )
     ).run()
     bag = out / "bag"
     if not bag.exists():
@@ -219,6 +273,8 @@ def run_pipeline(
             "pga_g": pga_g,
             "speed_kmh": speed_kmh,
             "open_loop": open_loop,
+            "scenario": scenario_name,
+            "start_m": crossing.start_m,
             "advisories": timeline,
         }
     )

@@ -64,6 +64,12 @@ PARAMS = [
     Param("irregularity_seed", 1, "seed of the irregularity sample (as the simulator's)"),
     Param("start_m", -5.0, "the simulator's start chainage (the irregularity sample's origin)"),
     Param(
+        "approach_length_m",
+        0.0,
+        "slab track on the subgrade at each end (m); 0: the bridge file's (220 m)",
+        lambda v: None if v == 0.0 or v >= 60.0 else "0 or >= 60",
+    ),
+    Param(
         "lookahead_mode",
         "process",
         "process (a process of its own), blocking (in the callback: replays decide the "
@@ -118,7 +124,7 @@ class SafetyNode(Node):
         )
         self.n_stations = len(scenario.stations)
         self.consist = build_consist(p["cars"] or None)
-        self.modal = default_modal()
+        self.modal = default_modal(None, None, p["approach_length_m"] or None)
         s = self.modal.structure
         self.bridge_end_m = s.span_starts_m[-1] + s.span_length_m
         self.monitor = (
@@ -142,6 +148,7 @@ class SafetyNode(Node):
                 p["irregularity"],
                 p["irregularity_seed"],
                 p["start_m"],
+                approach_length_m=p["approach_length_m"] or None,
             )
             self.lookahead = (
                 build_lookahead(setup)

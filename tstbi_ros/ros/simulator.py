@@ -33,6 +33,12 @@ PARAMS = [
     Param("train_id", "T1", "train id"),
     Param("cars", [], "car kinds front to back; empty: the seed 000 consist"),
     Param("start_m", -5.0, "leading-axle chainage at model time 0 (m)"),
+    Param(
+        "approach_length_m",
+        0.0,
+        "slab track on the subgrade at each end (m); 0: the bridge file's (220 m)",
+        lambda v: None if v == 0.0 or v >= 60.0 else "0 or >= 60",
+    ),
     Param("speed_kmh", 300.0, "speed until a TrainState says otherwise (km/h)", positive),
     Param("irregularity", "low", "track irregularity: low, high or none"),
     Param("irregularity_seed", 1, "seed of the irregularity sample"),
@@ -56,7 +62,7 @@ class SimulatorNode(Node):
         p = self.params = declare_parameters(self, PARAMS)
         scenario = load_scenario(p["scenario"] or None)
         self.consist = build_consist(p["cars"] or None)
-        modal = default_modal()
+        modal = default_modal(None, None, p["approach_length_m"] or None)
         irr = None
         if p["irregularity"] != "none":
             length = modal.structure.line_x_m[-1] - p["start_m"]

@@ -224,7 +224,7 @@ def compare_loops(
     from tstbi_ros.model.irregularity import sample_irregularity
     from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.train import build_consist
-    from tstbi_ros.pipeline import START_M, write_scenario
+    from tstbi_ros.pipeline import crossing_setup, write_scenario
     from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
     from tstbi_ros.safety.policy import load_policy
@@ -233,19 +233,11 @@ def compare_loops(
         sc = load_scenario(write_scenario(Path(tmp), record, pga_g, base=scenario))
     v = speed_kmh / 3.6
     consist = build_consist(None)
-    length = -consist.axle_offsets_m[-1]
-    lead_s = 0.0
-    if sc.wave_delays_s is not None:  # the time from the first arrival to the bridge's
-        on_bridge = [d for st, d in zip(sc.stations, sc.wave_delays_s) if st.chainage_m >= 0]
-        lead_s = min(on_bridge) if on_bridge else 0.0
-    start = START_M - v * lead_s
-    approach = None
-    if start - length < -200.0:  # beyond the default 220 m of approach
-        approach = 100.0 * math.ceil((length - start + 60.0) / 100.0)
+    crossing = crossing_setup(sc, speed_kmh)
+    start, approach = crossing.start_m, crossing.approach_length_m
     modal = default_modal(None, None, approach)
     s = modal.structure
-    bridge_end = s.span_starts_m[-1] + s.span_length_m
-    duration = min((bridge_end + length - start) / v + 0.2, (s.line_x_m[-1] - 15.0 - start) / v)
+    duration = crossing.seconds
     # the simulator node's sample (its defaults: low, seed 1, from the start chainage)
     irr = sample_irregularity(
         s.line_x_m[-1] - start, level="low", seed=1, x0_m=start + 1.0, taper_m=30.0
