@@ -43,13 +43,15 @@ from tstbi_ros.safety.errors import SafetyConfigError
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.limits import load_limit_set
-from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, REDUCE_SPEED, STOP, load_policy
+from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, load_policy
 from tstbi_ros.safety.triggers import (
+    TRIGGER_NAMES,
     AlertSeen,
     Health,
     alert_conditions,
     health_conditions,
     index_conditions,
+    lookahead_conditions,
     unsafe_reason,
 )
 
@@ -93,7 +95,6 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-_TRIGGERS = {0: "p_wave", 1: "accel_threshold", 2: "intensity"}
 POSITION_TOLERANCE_M = 5.0  # a TrainState further than this from its own kinematics jumped
 
 
@@ -284,7 +285,7 @@ class SafetyNode(Node):
     def _on_alert(self, msg: EarthquakeAlert) -> None:
         with self.lock:
             a = AlertSeen(
-                _TRIGGERS.get(int(msg.trigger), "unknown"),
+                TRIGGER_NAMES.get(int(msg.trigger), "unknown"),
                 msg.station_id,
                 float(msg.pga_mps2),
                 float(msg.jma_intensity),
@@ -355,26 +356,7 @@ class SafetyNode(Node):
         h = self._health()
         conds = health_conditions(h, self.cfg) + list(self.index_conds)
         conds += alert_conditions([a for _, a in self.alerts], self.cfg)
-        if self.current_unsafe and self.target_mps > 0.0:
-            conds.append(
-                Condition(
-                    REDUCE_SPEED,
-                    REDUCE_SPEED,
-                    "lookahead",
-                    self.current_unsafe,
-                    self.target_mps,
-                )
-            )
-        if self.target_mps == 0.0:
-            conds.append(
-                Condition(
-                    STOP,
-                    STOP,
-                    "lookahead",
-                    f"no speed >= {self.cfg.lookahead.min_speed_kmh:g} km/h keeps the predicted "
-                    "indices within limits",
-                )
-            )
+        conds += lookahead_conditions(self.current_unsafe, self.target_mps, self.cfg)
         return conds
 
     def _decide(self) -> None:

@@ -25,15 +25,16 @@ from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.limits import LimitSet
-from tstbi_ros.safety.policy import CAUTION, REDUCE_SPEED, STOP, PolicyConfig
+from tstbi_ros.safety.policy import CAUTION, STOP, PolicyConfig
 from tstbi_ros.safety.triggers import (
+    TRIGGER_NAMES,
     AlertSeen,
     alert_conditions,
     index_conditions,
+    lookahead_conditions,
     unsafe_reason,
 )
 
-_TRIGGERS = {0: "p_wave", 1: "accel_threshold", 2: "intensity"}
 RESPONSE_EVERY = 25  # 5 ms at dt = 0.2 ms: the simulator node's TrainResponse rate
 
 
@@ -107,20 +108,8 @@ def run_closed_loop(
 
     def conditions() -> list[Condition]:
         conds = list(index_conds)
-        if current_unsafe and target > 0.0:
-            conds.append(
-                Condition(REDUCE_SPEED, REDUCE_SPEED, "lookahead", current_unsafe, target)
-            )
         conds += alert_conditions([a for _, a in alerts], policy)
-        if target == 0.0:
-            conds.append(
-                Condition(
-                    STOP,
-                    STOP,
-                    "lookahead",
-                    "no candidate speed keeps the predicted indices within limits",
-                )
-            )
+        conds += lookahead_conditions(current_unsafe, target, policy)
         return conds
 
     adv_policy = AdvisoryPolicy(
@@ -141,7 +130,7 @@ def run_closed_loop(
             alerts.append(
                 (
                     t_block,
-                    AlertSeen(_TRIGGERS[a.trigger], b.station_id, a.pga_mps2, a.jma_intensity),
+                    AlertSeen(TRIGGER_NAMES[a.trigger], b.station_id, a.pga_mps2, a.jma_intensity),
                 )
             )
         engine.add_block(b.station_id, b.first_sample_index, b.y, b.z)

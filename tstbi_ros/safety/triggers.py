@@ -13,6 +13,7 @@ from tstbi_ros.safety.indices import IndexState
 from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, PROCEED, REDUCE_SPEED, STOP, PolicyConfig
 
 SIDE_NAMES = {0: "left", 1: "right"}
+TRIGGER_NAMES = {0: "p_wave", 1: "accel_threshold", 2: "intensity"}  # EarthquakeAlert.trigger
 
 
 @dataclass(frozen=True)
@@ -223,3 +224,20 @@ def unsafe_reason(tried: list, target_mps: float) -> str:
         f"what-if at {current.speed_mps * 3.6:.0f} km/h: {name} predicted at "
         f"{100 * ratio:.0f} % of its limit{better}"
     )
+
+
+def lookahead_conditions(current_unsafe: str, target_mps: float, cfg: PolicyConfig) -> list:
+    """The look-ahead's own conditions: its what-if at the current speed unsafe (the reason
+    given) -> REDUCE_SPEED to the target; no candidate safe (target 0) -> STOP."""
+    if target_mps == 0.0:
+        return [
+            _fixed(
+                STOP,
+                "lookahead",
+                f"no speed >= {cfg.lookahead.min_speed_kmh:g} km/h keeps the predicted "
+                "indices within limits",
+            )
+        ]
+    if current_unsafe and target_mps > 0.0:
+        return [Condition(REDUCE_SPEED, REDUCE_SPEED, "lookahead", current_unsafe, target_mps)]
+    return []
