@@ -25,6 +25,9 @@ def crossing(tmp_path, spawn, name: str, realtime: bool):
         "irregularity_seed:=3",
     )
     wait_for_text(sim, "responses every", timeout=60)
+    # the ground motion clocks the simulator at once; a response published before the recorder
+    # has matched it is gone (volatile, as with `ros2 bag record`), so the stream waits for it
+    wait_for_text(rec, "subscribed /train_response", timeout=20)
     gm = spawn(
         "node",
         "ground_motion",
