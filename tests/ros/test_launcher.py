@@ -213,3 +213,46 @@ def test_node_rejects_bad_parameters(param, message):
 def test_unknown_node_is_a_usage_error():
     result = tstbi("node", "no_such_node")
     assert result.returncode == 2 and "known nodes" in result.stderr
+
+
+def test_recorders_are_stopped_after_the_nodes_they_record():
+    """What the other nodes send as they exit (their last samples) must still be recorded:
+    the launcher signals the recorders only once every other node has exited."""
+    import io
+    import threading
+    from pathlib import Path
+
+    from tstbi_ros.ros.launch_config import LaunchConfig, NodeSpec
+    from tstbi_ros.ros.launcher import Launcher, _Child
+
+    events: list[tuple[str, str]] = []
+
+    class Process:  # exits a moment after SIGINT, as a node does once its publishers are acked
+        def __init__(self, name: str) -> None:
+            self.name, self.stop_at = name, None
+
+        def poll(self):
+            if self.stop_at is not None and time.monotonic() >= self.stop_at:
+                if ("exit", self.name) not in events:
+                    events.append(("exit", self.name))
+                return 0
+            return None
+
+        def send_signal(self, sig) -> None:
+            events.append(("signal", self.name))
+            self.stop_at = time.monotonic() + 0.2
+
+    specs = [
+        NodeSpec("rec", "recorder"),
+        NodeSpec("sim", "simulator"),
+        NodeSpec("gm", "ground_motion"),
+    ]
+    launcher = Launcher(LaunchConfig(Path("<test>"), tuple(specs)), out=io.StringIO())
+    done = threading.Thread(target=lambda: None)
+    done.start()
+    launcher.children = [_Child(s, Process(s.name), done) for s in specs]
+    launcher._stop_all()
+    assert events.index(("signal", "rec")) > max(
+        events.index(("exit", "sim")), events.index(("exit", "gm"))
+    )
+    assert all(c.process.poll() == 0 for c in launcher.children)

@@ -165,3 +165,55 @@ def test_bag_info_and_play_on_bad_input(tmp_path):
         assert "junk.mcap: not an MCAP file: offset 0" in result.stderr
     result = tstbi("bag", "info", str(tmp_path / "nothing"))
     assert result.returncode == 3 and "no such bag" in result.stderr
+
+
+def test_recorder_stopped_with_messages_queued_writes_them(tmp_path):
+    """A stop request can end the spin while the subscription queues still hold messages (a
+    recorder short of CPU at the end of a run): closing the bag writes them, none is lost."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from tstbi_msgs.msg import GroundMotion
+
+    from tstbi_ros.ros.recorder import RecorderNode
+
+    if not rclpy.ok():
+        rclpy.init()
+    source = rclpy.create_node("drain_source")
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE
+    )
+    pub = source.create_publisher(GroundMotion, "/drain", qos)
+    bag = tmp_path / "bag"
+    rec = RecorderNode(
+        "drain_recorder",
+        parameter_overrides=[
+            Parameter("output", value=str(bag)),
+            Parameter("topics", value=["/drain"]),
+        ],
+    )
+    try:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not (
+            rec._recorded.get("/drain") and pub.get_subscription_count() >= 1
+        ):
+            rec._discover()
+            time.sleep(0.05)
+        assert pub.get_subscription_count() >= 1
+        for k in range(300):  # the recorder is never spun: everything stays queued
+            msg = GroundMotion()
+            msg.station_id = "DRAIN"
+            msg.first_sample_index = k
+            pub.publish(msg)
+        assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10.0))
+    finally:
+        rec.destroy_node()  # the stop: drains, then closes the bag
+        source.destroy_node()
+    assert rec.received == 300
+    with AnyReader([bag]) as reader:
+        conn = next(c for c in reader.connections if c.topic == "/drain")
+        got = [
+            reader.deserialize(raw, conn.msgtype).first_sample_index
+            for _, _, raw in reader.messages(connections=[conn])
+        ]
+    assert got == list(range(300))

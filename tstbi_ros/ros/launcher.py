@@ -119,7 +119,17 @@ class Launcher:
         self._stop_requested.set()
 
     def _stop_all(self) -> None:
-        running = [c for c in self.children if c.process.poll() is None]
+        """Stop every node still running: the publishers first, the recorders last, so that
+        what the others send as they exit (their last samples, being acknowledged) is still
+        recorded."""
+        last = [c for c in self.children if c.spec.kind == "recorder"]
+        self._stop([c for c in self.children if c not in last])
+        self._stop(last)
+        for child in self.children:
+            child.forwarder.join(timeout=2.0)
+
+    def _stop(self, children: list[_Child]) -> None:
+        running = [c for c in children if c.process.poll() is None]
         for sig, wait_s in (
             (signal.SIGINT, self.config.stop_timeout_s),
             (signal.SIGTERM, 2.0),
@@ -139,8 +149,6 @@ class Launcher:
             running = [c for c in running if c.process.poll() is None]
             if not running:
                 break
-        for child in self.children:
-            child.forwarder.join(timeout=2.0)
 
     def run(self) -> int:
         previous = {

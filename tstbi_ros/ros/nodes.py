@@ -127,6 +127,23 @@ def raise_priority(kind: str, priority: int) -> str:
         return "normal priority (neither real-time nor a lower nice value allowed)"
 
 
+def deliver_pending(node, timeout_s: float = 2.0) -> bool:
+    """Wait (at most ``timeout_s`` in all) until every reliable subscriber has acknowledged
+    what ``node`` published: a node that exits right after its last publish (the simulator at
+    the end of the stream) would otherwise take the samples still being sent with it, and a
+    recorder would miss the end of the run. True when everything was acknowledged."""
+    import time
+
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    done = True
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        done = pub.wait_for_all_acked(Duration(seconds=max(left, 0.0))) and done
+    return done
+
+
 def run_node(kind: str, argv: list[str]) -> int:
     """Run one node of ``kind`` with ROS arguments ``argv`` (``--ros-args -p k:=v ...``)."""
     ensure_localhost_discovery()
@@ -170,5 +187,9 @@ def run_node(kind: str, argv: list[str]) -> int:
     finally:
         executor.shutdown(timeout_sec=1.0)  # no callback may run while the node is destroyed
         if node is not None:
+            if rclpy.ok() and not deliver_pending(node):
+                print(
+                    f"[WARN] [{kind}]: exiting with messages not yet acknowledged", file=sys.stderr
+                )
             node.destroy_node()
         rclpy.try_shutdown()

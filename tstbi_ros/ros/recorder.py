@@ -120,7 +120,28 @@ class RecorderNode(Node):
 
         return on_message
 
+    def drain(self, timeout_s: float = 2.0) -> int:
+        """Write what has arrived but was not yet taken (the spin ended with a stop request
+        while the queues still held messages: a recorder short of CPU would lose the end of
+        the run). Returns how many were written."""
+        deadline = time.monotonic() + timeout_s
+        taken = 0
+        for topic, sub in self._recorded.items():
+            if sub is None:
+                continue
+            write = self._callback_for(topic)
+            while time.monotonic() < deadline:
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                write(got[0], got[1])
+                taken += 1
+        return taken
+
     def destroy_node(self) -> None:
+        if self.context.ok():
+            self.drain()
         self.writer.close()
         text = f"bag closed: {self.writer.path} ({self.received} messages)"
         if self.context.ok():
