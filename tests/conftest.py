@@ -30,7 +30,7 @@ TSTBI = [sys.executable, "-m", "tstbi_ros"]
 def tstbi(*args: str, timeout: float = 60.0, check: bool = False) -> subprocess.CompletedProcess:
     """Run ``tstbi ARGS`` to completion as a separate process."""
     result = subprocess.run(
-        [*TSTBI, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO
+        [*TSTBI, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, check=False
     )
     if check and result.returncode != 0:
         raise AssertionError(
@@ -111,7 +111,9 @@ def clean_shared_memory():
     yield
     fastdds = Path(sys.executable).with_name("fastdds")
     if fastdds.exists():
-        subprocess.run([str(fastdds), "shm", "clean"], capture_output=True, timeout=60)
+        subprocess.run(
+            [str(fastdds), "shm", "clean"], capture_output=True, timeout=60, check=False
+        )
 
 
 def read_messages(bag: Path, topic: str, raw: bool = False) -> list:

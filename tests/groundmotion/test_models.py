@@ -3,6 +3,7 @@ checked against their models and closed forms."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -111,7 +112,7 @@ def test_average_periodogram_matches_target_psd():
     band = (f > 0.5) & (f < 15)
     # average over 1 Hz bands: the estimate's scatter falls as 1/sqrt(count * lines)
     edges = np.arange(0.5, 15.01, 1.0)
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+    for lo, hi in itertools.pairwise(edges):
         sel = band & (f >= lo) & (f < hi)
         ratio = periodogram[sel].mean() / spectrum.psd_per_hz(f[sel]).mean()
         assert ratio == pytest.approx(1.0, abs=0.06), (lo, hi, ratio)

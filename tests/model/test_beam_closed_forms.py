@@ -57,7 +57,7 @@ def test_moving_force_on_fe_girder_matches_fryba(alpha):
     v = alpha * 2 * f1 * 32.0
     p = 1.0e5
     dt = 2.0e-4
-    n_steps = int(round(32.0 / v / dt))
+    n_steps = round(32.0 / v / dt)
     mid = int(np.flatnonzero(free == 2 * 8)[0])
     solver = Newmark(mf, np.zeros_like(mf), kf, dt)
     w = solver.run(lambda t: mesh.load_vector(v * t, p)[free], n_steps, lambda u: u[mid])

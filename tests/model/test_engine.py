@@ -61,8 +61,8 @@ def run(scenario, chunk: int | None):
 
 def test_bit_identical_however_the_blocks_arrive(scenario):
     a_eng, a = run(scenario, chunk=None)  # all at once
-    b_eng, b = run(scenario, chunk=3)  # one block per station per call (real time)
-    c_eng, c = run(scenario, chunk=30)  # ten at a time
+    _b_eng, b = run(scenario, chunk=3)  # one block per station per call (real time)
+    _c_eng, c = run(scenario, chunk=30)  # ten at a time
     assert len(a) == len(b) == len(c) > 0
     for x, y, z in zip(a, b, c, strict=True):
         assert x.t_s == y.t_s == z.t_s

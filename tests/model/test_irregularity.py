@@ -41,5 +41,5 @@ def test_seeded_and_read_at_each_wheel():
     later = a.at(x + 2.5)
     assert later[:, 1] == pytest.approx(first[:, 0])
     zl, zr, yl, yr = a.rail_profiles(np.array([120.0]), 0.7465)
-    zv, ya, theta, g = a.at(np.array([120.0]))
+    _zv, _ya, theta, g = a.at(np.array([120.0]))
     assert zl - zr == pytest.approx(2 * 0.7465 * theta) and yl - yr == pytest.approx(g)

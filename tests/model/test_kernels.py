@@ -27,7 +27,7 @@ def test_irregularity_kernel_matches_profiles():
     zl, zr, yl, yr = irr.rail_profiles(xs, 0.7465)
     assert np.allclose(out[:4], [zl, zr, yl, yr], atol=1e-15)
     h = 1e-4
-    zl2, zr2, yl2, yr2 = irr.rail_profiles(xs + h, 0.7465)
+    _zl2, _zr2, yl2, _yr2 = irr.rail_profiles(xs + h, 0.7465)
     assert np.allclose(out[4], (yl2 - yl) / h * 80.0, rtol=1e-6, atol=1e-9)
 
 

@@ -38,7 +38,7 @@ def on_rigid_rails(p, g):
 @pytest.mark.parametrize("kind", ["motor", "trailer"])
 def test_matrices_symmetric_and_suspended(kind):
     _, cars, _ = load_consist()
-    m, k, c = car_matrices(cars[kind])
+    _m, k, c = car_matrices(cars[kind])
     assert np.allclose(k, k.T) and np.allclose(c, c.T)
     w = np.linalg.eigvalsh(k)
     assert w.min() > -1e-6 * w.max()  # suspensions alone: rigid modes only, no negative ones
@@ -48,7 +48,7 @@ def test_matrices_symmetric_and_suspended(kind):
 def test_static_wheel_loads_sum_to_weight(kind):
     _, cars, g = load_consist()
     p = cars[kind]
-    m, kc, _, k_h, wheels = on_rigid_rails(p, g)
+    _m, kc, _, k_h, wheels = on_rigid_rails(p, g)
     q = np.linalg.solve(kc, gravity_vector(p, g)[free_dofs(p)])
     loads = -k_h * (wheels @ q)  # compression of each Hertz spring times its stiffness
     assert loads.sum() == pytest.approx(p.mass_kg * g, rel=1e-3)

@@ -32,7 +32,7 @@ def test_el_centro_reduces_speed_or_stops(tmp_path):
 
 
 def test_weak_knet_record_never_above_caution(tmp_path):
-    out, log, adv = _run(tmp_path, "--record", "@knet_test")
+    _out, log, adv = _run(tmp_path, "--record", "@knet_test")
     levels = [a.level for a in adv]
     assert max(levels) <= 1, [(a.level, a.reason) for a in adv]
     assert levels[0] == 1 and 0 in levels  # PROCEED once healthy, not before
@@ -44,7 +44,7 @@ def test_the_core_loop_decides_as_the_pipeline(tmp_path):
     crossing its first REDUCE_SPEED or STOP comes at the model time the pipeline's does."""
     from tstbi_ros.safety.closed_loop import compare_loops
 
-    out, log, adv = _run(tmp_path, "--open-loop")
+    _out, _log, adv = _run(tmp_path, "--open-loop")
     first = next(a for a in adv if a.level >= 2)
     core = compare_loops(lookahead=False)["open_loop"]["advisories"]
     first_core = next(a for a in core if a["level"] in ("REDUCE_SPEED", "STOP"))

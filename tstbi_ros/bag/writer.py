@@ -11,6 +11,7 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Self
 
 from mcap.writer import CompressionType, Writer
 
@@ -78,7 +79,7 @@ class BagWriter:
         self._sequence = 0
         self.closed = False
 
-    def __enter__(self) -> BagWriter:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

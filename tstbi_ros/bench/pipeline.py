@@ -142,7 +142,7 @@ def _measure(
                 "-p",
                 f"scenario:={json.dumps(str(scenario))}",
             ],
-            stdout=open(tmp / "sim.log", "w"),
+            stdout=open(tmp / "sim.log", "w"),  # noqa: SIM115 (the child writes it)
             stderr=subprocess.STDOUT,
         )
         procs = [sim]
@@ -159,7 +159,7 @@ def _measure(
             procs.append(
                 subprocess.Popen(
                     [*TSTBI, "node", "safety", *args],
-                    stdout=open(log, "w"),
+                    stdout=open(log, "w"),  # noqa: SIM115 (the child writes it)
                     stderr=subprocess.STDOUT,
                 )
             )
@@ -186,7 +186,7 @@ def _measure(
                 "-p",
                 f"min_subscribers:={3 if with_safety else 2}",
             ],
-            stdout=open(tmp / "gm.log", "w"),
+            stdout=open(tmp / "gm.log", "w"),  # noqa: SIM115 (the child writes it)
             stderr=subprocess.STDOUT,
         )
         while gm.poll() is None:
@@ -208,7 +208,7 @@ def _measure(
         for t, stamp, *_ in events:
             if not np.isfinite(t):
                 continue
-            s = int(round(t * fs))
+            s = round(t * fs)
             first = s - s % block_samples
             sent = [published.get((sid, first)) for sid in stations]
             if all(x is not None for x in sent):

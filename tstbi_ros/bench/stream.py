@@ -56,6 +56,7 @@ def run_stream_bench(as_json: bool = False, seconds: float | None = None) -> int
             ],
             capture_output=True,
             text=True,
+            check=False,  # a failure is raised below with its output
         )
         time.sleep(0.5)
         sink.send_signal(signal.SIGINT)

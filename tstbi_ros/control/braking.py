@@ -59,9 +59,8 @@ class TrainControl:
             return 0.0
         if self.level == STOP:
             return self.p.emergency_mps2 if self.v > 0 else 0.0
-        if self.level == REDUCE_SPEED:
-            if not math.isfinite(self.target) or self.v > self.target:
-                return self.p.service_mps2
+        if self.level == REDUCE_SPEED and (not math.isfinite(self.target) or self.v > self.target):
+            return self.p.service_mps2
         return 0.0
 
     def advance(self, t_s: float, max_step_s: float = 0.01) -> None:

@@ -51,7 +51,7 @@ def jma_intensity(
     n = x_mps2.size
     if n * dt_s < 0.3 or n < 2:
         return math.nan
-    nfft = 1 << int(math.ceil(math.log2(2 * n)))  # zero-pad: no wrap-around of the filter
+    nfft = 1 << math.ceil(math.log2(2 * n))  # zero-pad: no wrap-around of the filter
     f = np.fft.rfftfreq(nfft, dt_s)
     gain = jma_filter(f)
     filtered = [
@@ -59,7 +59,7 @@ def jma_intensity(
         for c in (x_mps2, y_mps2, z_mps2)
     ]
     magnitude = np.sqrt(filtered[0] ** 2 + filtered[1] ** 2 + filtered[2] ** 2)
-    k = int(round(0.3 / dt_s))
+    k = round(0.3 / dt_s)
     if k < 1 or k > n:
         return math.nan
     a0 = float(np.sort(magnitude)[::-1][k - 1])  # exceeded by k samples = 0.3 s in total

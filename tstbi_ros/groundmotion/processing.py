@@ -186,8 +186,10 @@ def assemble_motion(
             (c.source,),
             c.quality,
             (
-                f"single horizontal component {c.component!r} applied laterally "
-                "(y); x and z are zero",
+                (
+                    f"single horizontal component {c.component!r} applied laterally "
+                    "(y); x and z are zero"
+                ),
             ),
         )
     if len(components) != 3:

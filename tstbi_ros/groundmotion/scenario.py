@@ -241,11 +241,11 @@ def build_scenario(
         notes.append(f"wave passage at {v:g} m/s, delays {np.round(delays, 4).tolist()} s")
     elif kind == "wave_passage":
         raise DataFileError(f"{source} [spatial]: wave_passage needs apparent_velocity_mps")
-    n_total = ref.n + int(np.ceil(delays.max() / dt)) + int(round(lead_in / dt))
-    lead = int(round(lead_in / dt))
+    n_total = ref.n + int(np.ceil(delays.max() / dt)) + round(lead_in / dt)
+    lead = round(lead_in / dt)
     out = []
     for k, sid in enumerate(ids):
-        quality = _shifted_quality(ref.quality, int(round(delays[k] / dt)), lead, n_total)
+        quality = _shifted_quality(ref.quality, round(delays[k] / dt), lead, n_total)
         comps = []
         for comp in range(3):
             samples = np.nan_to_num(series[k][comp], nan=0.0)  # gaps are restored below

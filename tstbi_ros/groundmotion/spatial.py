@@ -103,7 +103,7 @@ def delay(
     n = signal_.size
     n_out = n if n_out is None else n_out
     shift = delay_s / dt_s
-    m = 1 << int(math.ceil(math.log2(n + n_out + int(math.ceil(shift)) + 8)))
+    m = 1 << math.ceil(math.log2(n + n_out + math.ceil(shift) + 8))
     spec = np.fft.rfft(signal_, m)
     f = np.fft.rfftfreq(m, dt_s)
     out = np.fft.irfft(spec * np.exp(-2j * np.pi * f * delay_s), m)
@@ -200,7 +200,7 @@ def conditional_simulation(
     """Target-site accelerations conditioned on ``record`` at the known site (no wave-passage
     shift yet): shape (len(targets), n). Seed 003 eqs. 1-9."""
     n = record.size
-    big_a, big_b, a0 = fourier_coefficients(record)
+    big_a, big_b, _a0 = fourier_coefficients(record)
     nf = big_a.size
     dw = 2 * np.pi / (n * dt_s)
     omega = np.arange(nf) * dw

@@ -147,7 +147,7 @@ def synthetic_motion(
         raise DataFileError(
             f"DBGA {dbga_g} g has no S0 for site {site}; tabulated: {', '.join(spectra)} g"
         )
-    n = int(round(duration_s / dt_s))
+    n = round(duration_s / dt_s)
     rng = np.random.default_rng(seed)
     raw = stationary_samples(spectra[key], n, dt_s, rng, settings.f_max_hz, count=3)
     g = sites[site].modulation(np.arange(n) * dt_s)

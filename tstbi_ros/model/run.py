@@ -117,7 +117,7 @@ def default_modal(
         try:
             with open(cache, "rb") as f:
                 modal = pickle.load(f)
-        except Exception:  # a truncated or foreign file: build anew
+        except Exception:  # a truncated or foreign file: build anew  # noqa: BLE001
             modal = None
     if not isinstance(modal, ModalStructure):
         track = load_track(track_file)
@@ -270,7 +270,7 @@ def run_scenario(
 def _integrate(
     sim: Simulation, consist: Consist, modal: ModalStructure, duration: float, every: int, progress
 ) -> RunResult:
-    n_steps = int(math.ceil(duration / sim.dt))
+    n_steps = math.ceil(duration / sim.dt)
     keep: dict[str, list] = {
         k: []
         for k in (
@@ -308,8 +308,8 @@ def _integrate(
     while done < n_steps:
         n = min(chunk, n_steps - done)
         for o in sim.advance(n, every, tracker):
-            for k in keep:
-                keep[k].append(getattr(o, k))
+            for k, values in keep.items():
+                values.append(getattr(o, k))
         done += n
         if progress:
             progress(done, n_steps)

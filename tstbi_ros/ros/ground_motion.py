@@ -70,7 +70,7 @@ ALERT_QOS = QoSProfile(
 def _stamp(msg_time, t_s: float) -> None:
     sec = int(np.floor(t_s))
     msg_time.sec = sec
-    msg_time.nanosec = min(int(round((t_s - sec) * 1e9)), 999_999_999)
+    msg_time.nanosec = min(round((t_s - sec) * 1e9), 999_999_999)
 
 
 class GroundMotionNode(StreamWorker, Node):

@@ -48,16 +48,24 @@ def child_environment(config: LaunchConfig) -> dict[str, str]:
     return env
 
 
-def _die_with_parent() -> None:
-    """In the child, before exec: SIGTERM when the launcher dies (Linux prctl), so a killed
-    launcher leaves no orphan nodes behind."""
+def _libc():
     try:
         import ctypes
 
+        return ctypes.CDLL("libc.so.6", use_errno=True)
+    except OSError:  # not glibc Linux: no parent-death signal
+        return None
+
+
+_LIBC = _libc()  # loaded here: the child between fork and exec only calls into it
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the launcher dies (Linux prctl), so a killed
+    launcher leaves no orphan nodes behind."""
+    if _LIBC is not None:
         pr_set_pdeathsig = 1
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
-    except OSError:
-        pass
+        _LIBC.prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
 @dataclass
@@ -106,7 +114,7 @@ class Launcher:
             text=True,
             bufsize=1,
             start_new_session=True,
-            preexec_fn=_die_with_parent,
+            preexec_fn=_die_with_parent,  # noqa: PLW1509 (one prctl call, no import or lock)
         )
         forwarder = threading.Thread(
             target=self._forward, args=(spec.name, process.stdout), daemon=True
@@ -222,7 +230,7 @@ def run_single_process(config: LaunchConfig) -> int:
                         parameter_overrides=overrides,
                     )
                 )
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001
                 print(
                     f"[launch] node {spec.name} ({spec.kind}) failed to start: {exc}",
                     file=sys.stderr,

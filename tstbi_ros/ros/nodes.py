@@ -90,7 +90,8 @@ def spin_nodes(nodes: list, executor, required: list | None = None) -> int:
                 break
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except Exception as exc:  # a callback raised: this node failed; say so, exit non-zero
+    except Exception as exc:  # noqa: BLE001
+        # a callback raised: this node failed; say so, exit non-zero
         if not rclpy.ok():  # ... unless the context was being shut down (SIGINT/SIGTERM):
             return EXIT_OK  # rclpy can raise from a half-destroyed entity then; a stop
         _log_error(f"{type(exc).__name__}: {exc}")
@@ -180,7 +181,8 @@ def run_node(kind: str, argv: list[str]) -> int:
         except ParameterError as exc:
             _log_error(str(exc))
             return EXIT_USAGE
-        except Exception as exc:  # bad input found at start-up: a bag, a file, a type
+        except Exception as exc:  # noqa: BLE001
+            # bad input found at start-up: a bag, a file, a type
             _log_error(f"node {kind}: {exc}")
             return EXIT_USAGE
         return spin_nodes([node], executor)

@@ -113,7 +113,7 @@ class ProbeSourceNode(StreamWorker, Node):
             t = (k * n + np.arange(n)) * dt
             msg.first_sample_index = k * n
             msg.first_sample_time.sec = int(t[0])
-            msg.first_sample_time.nanosec = int(round((t[0] % 1.0) * 1e9)) % 1_000_000_000
+            msg.first_sample_time.nanosec = round((t[0] % 1.0) * 1e9) % 1_000_000_000
             msg.accel_x = np.sin(2 * math.pi * 1.0 * t).tolist()
             msg.accel_y = np.cos(2 * math.pi * 1.0 * t).tolist()
             msg.accel_z = (0.5 * np.sin(2 * math.pi * 2.0 * t)).tolist()

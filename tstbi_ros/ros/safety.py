@@ -198,7 +198,7 @@ class SafetyNode(Node):
         try:
             with self.lock:
                 self._response(msg)
-        except Exception as exc:  # the node's failure: reported, exit 1
+        except Exception as exc:  # the node's failure: reported, exit 1  # noqa: BLE001
             self.error = exc
 
     def _response(self, msg: TrainResponse) -> None:
@@ -222,12 +222,9 @@ class SafetyNode(Node):
         age = self._stamp_age_s(msg.header.stamp)
         if not problem and age > self.cfg.fail_safe.response_timeout_s:
             problem = f"header stamp {age:.2f} s old (stale)"
-        if not problem and self.last_response is not None:
-            if sample.t_s <= self.last_response.model_time_s:
-                problem = (
-                    f"model_time_s {sample.t_s} s does not advance "
-                    f"(last {self.last_response.model_time_s} s)"
-                )
+        last = self.last_response
+        if not problem and last is not None and sample.t_s <= last.model_time_s:
+            problem = f"model_time_s {sample.t_s} s does not advance (last {last.model_time_s} s)"
         if not problem and msg.train_id != self.params["train_id"]:
             problem = f"train_id {msg.train_id!r} is not {self.params['train_id']!r}"
         self.response_problem = problem
@@ -407,7 +404,8 @@ class SafetyNode(Node):
                 self.current_unsafe = unsafe_reason(tried, target)
                 self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
                 self._decide()
-        except Exception as exc:  # a failed search must not pass as safe: it is reported
+        except Exception as exc:  # noqa: BLE001
+            # a failed search must not pass as safe: it is reported
             if self.context.ok():  # (at shutdown the process is stopped under the search)
                 self.get_logger().error(f"look-ahead failed: {type(exc).__name__}: {exc}")
         finally:

@@ -131,7 +131,8 @@ class SimulatorNode(Node):
                 self._publish(self.engine.sim.last)
             if self.params["exit_at_end"] and len(self.ended) == self.n_stations:
                 self.finished.set()
-        except Exception as exc:  # a failure here is the node's failure: reported, exit 1
+        except Exception as exc:  # noqa: BLE001
+            # a failure here is the node's failure: reported, exit 1
             self.error = exc
 
     def _publish(self, out) -> None:

@@ -290,6 +290,7 @@ def compare_loops(
                             "speed_kmh": w.speed_mps * 3.6,
                             "safe": w.safe,
                             "peak_ratio": max(w.peak_ratios.values(), default=0.0),
+                            "wall_s": w.wall_s,  # its compute time here (one core)
                         }
                         for w in tried
                     ],

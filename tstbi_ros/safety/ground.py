@@ -62,7 +62,7 @@ class StationRecords:
     def subsided(self, window_s: float, threshold_mps2: float) -> tuple[bool, str]:
         """True when every station's peak horizontal acceleration over the last
         ``window_s`` is below the threshold (and each has that much data)."""
-        n = int(round(window_s * self.fs))
+        n = round(window_s * self.fs)
         for i, sid in enumerate(self.ids):
             a = self.samples(i)
             if a.shape[0] < n:
@@ -84,7 +84,7 @@ class StationRecords:
         """(n, 2 n_supports) lateral/vertical accelerations at the sample times of [t0, t1]
         for each support from its nearest station; before the first sample zero, beyond the
         newest the forecast (see the module docstring)."""
-        k0, k1 = int(math.floor(t0_s * self.fs)), int(math.ceil(t1_s * self.fs))
+        k0, k1 = math.floor(t0_s * self.fs), math.ceil(t1_s * self.fs)
         idx = np.arange(k0, k1 + 1)
         out = np.zeros((idx.size, 2 * support_x_m.size))
         per_station = {}
@@ -95,7 +95,7 @@ class StationRecords:
                 base, nxt = self._base[i], self._next[i]
                 series = np.zeros((idx.size, 2))
                 if a.shape[0]:
-                    w = max(1, min(a.shape[0], int(round(forecast_window_s * self.fs))))
+                    w = max(1, min(a.shape[0], round(forecast_window_s * self.fs)))
                     tail = a[-w:]
                     known = (idx >= base) & (idx < nxt)
                     series[known] = a[idx[known] - base]
@@ -114,7 +114,7 @@ class StationRecords:
         j = int(np.argmin(self.delays))
         if j == i or not self._xyz[j]:
             return
-        shift = int(round((self.delays[i] - self.delays[j]) * self.fs))
+        shift = round((self.delays[i] - self.delays[j]) * self.fs)
         src = idx - shift
         use = (idx >= self._next[i]) & (src >= self._base[j]) & (src < self._next[j])
         if use.any():

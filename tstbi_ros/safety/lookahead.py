@@ -333,7 +333,7 @@ def _serve(setup: LookaheadSetup, conn, pause) -> None:
             return
         try:
             conn.send(la.target_speed(*job))
-        except Exception as exc:  # reported to the node, which stays safe
+        except Exception as exc:  # reported to the node, which stays safe  # noqa: BLE001
             conn.send(exc)
 
 

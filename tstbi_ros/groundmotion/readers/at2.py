@@ -25,10 +25,8 @@ _UNITS = re.compile(r"UNITS\s+OF\s+([A-Z/0-9^*]+)", re.IGNORECASE)
 def _orientation(component: str) -> tuple[float | None, bool]:
     """Azimuth (deg from north) and vertical flag of a PEER component label."""
     label = component.strip().upper()
-    if (
-        label in {"UP", "DWN", "DOWN", "UD", "V", "VER", "VERT", "Z"}
-        or label.endswith("UP")
-        or label.endswith("DWN")
+    if label in {"UP", "DWN", "DOWN", "UD", "V", "VER", "VERT", "Z"} or label.endswith(
+        ("UP", "DWN")
     ):
         return None, True
     digits = re.search(r"(\d{1,3})$", label)

@@ -37,7 +37,7 @@ def read_seismic(path: Path | str, *, units: str | None) -> Component:
 
     try:
         stream = obspy.read(str(path))
-    except Exception as exc:  # obspy raises many types for unreadable files
+    except Exception as exc:  # obspy raises many types for unreadable files  # noqa: BLE001
         raise RecordError(path, f"not a readable miniSEED/SAC file: {exc}") from None
     channels = {tr.id for tr in stream}
     if len(channels) != 1:
@@ -53,11 +53,11 @@ def read_seismic(path: Path | str, *, units: str | None) -> Component:
         if abs(float(tr.stats.delta) - dt) > 1e-9 * dt:
             raise RecordError(path, f"sample interval changes from {dt} s to {tr.stats.delta} s")
     end = stream[-1].stats.endtime
-    n = int(round((end - first.stats.starttime) / dt)) + 1
+    n = round((end - first.stats.starttime) / dt) + 1
     samples = np.full(n, np.nan)
     quality = np.full(n, QUALITY_GAP, np.uint8)
     for tr in stream:
-        i0 = int(round((tr.stats.starttime - first.stats.starttime) / dt))
+        i0 = round((tr.stats.starttime - first.stats.starttime) / dt)
         data = np.asarray(tr.data, dtype=np.float64) * factor
         samples[i0 : i0 + data.size] = data
         quality[i0 : i0 + data.size] = 0
