@@ -214,9 +214,12 @@ def test_silent_simulator_and_bad_train_state(spawn, feeder):
     feeder.wait_matched()
     feeder.step(900)
     first = feeder.wait_for(lambda a: a.level == 0)
-    # the simulator and the seismographs go silent: CAUTION (no alert active), reason said
+    # the simulator and the seismographs go silent: CAUTION (no alert active), reason said.
+    # Whichever silence the node's check sees first raises it (the two stop within a few ms;
+    # a second cause at the same level is no new advisory).
     silent = feeder.wait_for(lambda a: a.level == 1 and a.sequence > first.sequence, timeout=5.0)
-    assert "no TrainResponse for" in silent.reason and "no GroundMotion for" in silent.reason
+    assert "no TrainResponse for" in silent.reason or "no GroundMotion for" in silent.reason
+    assert set(silent.causes) <= {"simulator_silent", "ground_motion_stale"}, silent.causes
     feeder.step(900)  # data again: PROCEED after the hold
     go = feeder.wait_for(lambda a: a.level == 0 and a.sequence > silent.sequence)
     bad = feeder.TrainState()

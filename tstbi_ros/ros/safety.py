@@ -38,6 +38,7 @@ from tstbi_msgs.srv import AcknowledgeStop, GetAdvisory
 
 from tstbi_ros.ros.ground_motion import ALERT_QOS
 from tstbi_ros.ros.params import Param, declare_parameters
+from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.errors import SafetyConfigError
 from tstbi_ros.safety.ground import StationRecords
@@ -104,6 +105,7 @@ class SafetyNode(Node):
     def __init__(self, node_name: str = "safety", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         p = self.params = declare_parameters(self, PARAMS)
+        safety_kernels.warm_up()  # not on the first responses of the stream
         self.cfg = load_policy(p["policy_file"] or None)
         self.lock = threading.RLock()
         self.limit_error = ""

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from scipy import signal
 
+from tstbi_ros.safety.kernels import sos_step
 from tstbi_ros.safety.limits import IndexLimit
 
 
@@ -34,9 +35,13 @@ class Evaluator:
         self.rule = rule
         self.n = n_channels
         self.max_window_s = max_window_s
-        self._t: list[float] = []
-        self._x: list[float] = []
+        self._t: list[float] = []  # low-pass: the last sample's time and the first values
         self._v: list[np.ndarray] = []
+        # sliding mean: the samples in the window are rows k0..k1-1 of these buffers
+        self._wt = np.empty(16)
+        self._wx = np.empty(16)
+        self._wv = np.empty((16, n_channels))
+        self._k0 = self._k1 = 0
         self._sos = None
         self._zi = None
         self._dt = math.nan
@@ -48,18 +53,31 @@ class Evaluator:
         if kind == "peak":
             return values.copy()
         if kind == "sliding_mean":
-            self._t.append(t_s)
-            self._x.append(chainage_m)
-            self._v.append(values)
-            x_min = chainage_m - self.rule.window_m
-            t_min = t_s - self.max_window_s
-            k = len(self._t) - 1  # the newest sample always counts
-            while k > 0 and self._x[k - 1] > x_min and self._t[k - 1] > t_min:
-                k -= 1
-            if k > 0:  # older samples are never needed again
-                del self._t[:k], self._x[:k], self._v[:k]
-            return np.mean(self._v, axis=0)
+            return self._sliding_mean(t_s, chainage_m, values)
         return self._lowpass(t_s, values)
+
+    def _sliding_mean(self, t_s: float, chainage_m: float, values: np.ndarray) -> np.ndarray:
+        if self._k1 == self._wt.size:  # full: move the window to the front, grow if needed
+            k0, k1 = self._k0, self._k1
+            size = self._wt.size * (2 if k0 < self._wt.size // 2 else 1)
+            wt, wx, wv = np.empty(size), np.empty(size), np.empty((size, self.n))
+            wt[: k1 - k0], wx[: k1 - k0], wv[: k1 - k0] = (
+                self._wt[k0:k1],
+                self._wx[k0:k1],
+                self._wv[k0:k1],
+            )
+            self._wt, self._wx, self._wv = wt, wx, wv
+            self._k0, self._k1 = 0, k1 - k0
+        k1 = self._k1
+        self._wt[k1], self._wx[k1], self._wv[k1] = t_s, chainage_m, values
+        self._k1 = k1 = k1 + 1
+        x_min = chainage_m - self.rule.window_m
+        t_min = t_s - self.max_window_s
+        k = k1 - 1  # the newest sample always counts
+        while k > self._k0 and self._wx[k - 1] > x_min and self._wt[k - 1] > t_min:
+            k -= 1
+        self._k0 = k  # older samples are never needed again
+        return self._wv[k:k1].mean(axis=0)
 
     def _lowpass(self, t_s: float, values: np.ndarray) -> np.ndarray:
         if not self._t:  # the first sample starts the filter at rest on it
@@ -74,14 +92,15 @@ class Evaluator:
             wn = min(self.rule.cutoff_hz, 0.45 * fs)
             self._sos = signal.butter(2, wn, "lowpass", fs=fs, output="sos")
             zi = signal.sosfilt_zi(self._sos)  # (sections, 2): steady state at unit input
-            self._zi = zi[:, :, None] * self._v[0][None, None, :]
+            self._zi = np.ascontiguousarray(zi[:, :, None] * self._v[0][None, None, :])
         elif abs(dt - self._dt) > 0.01 * self._dt:
             raise IrregularSamplingError(
                 f"response interval {dt * 1e3:.3f} ms, the filter of {self.rule.name} was "
                 f"designed for {self._dt * 1e3:.3f} ms"
             )
-        out, self._zi = signal.sosfilt(self._sos, values[None, :], axis=0, zi=self._zi)
-        return out[0]
+        out = np.empty(self.n)
+        sos_step(self._sos, self._zi, np.ascontiguousarray(values), out)  # scipy's sosfilt
+        return out
 
 
 def evaluate_history(

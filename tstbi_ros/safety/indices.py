@@ -179,11 +179,12 @@ class SafetyMonitor:
         elif self._shape != (s.p_n.size, s.n_cars):
             raise ValueError(f"the consist changed size: {self._shape} -> {s.p_n.size, s.n_cars}")
         remaining = self.remaining_s(s.chainage_m, s.speed_mps)
+        signals = self._signals(s)
         out = []
         for ix in self.limits.indices:
             name = ix.name
             two = _TWO_SIDED[name]
-            ev = self._eval[name].update(s.t_s, s.chainage_m, self._signals(s)[name])
+            ev = self._eval[name].update(s.t_s, s.chainage_m, signals[name])
             fp = self._fp[name]
             fp.update(s.t_s, ev)
             lim = self._limit[name]

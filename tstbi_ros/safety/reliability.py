@@ -24,8 +24,17 @@ import math
 
 import numpy as np
 
+from tstbi_ros.safety.kernels import (
+    expected_extreme,
+    first_passage_reliability,
+    first_passage_step,
+)
+
 
 class FirstPassage:
+    """Running estimates of ``n_channels`` signals and their first-passage reliability; the
+    per-sample loops are compiled (:mod:`tstbi_ros.safety.kernels`)."""
+
     def __init__(self, n_channels: int, tau_s: float = 2.0, min_time_s: float = 0.5) -> None:
         self.tau = tau_s
         self.min_time = min_time_s
@@ -34,8 +43,8 @@ class FirstPassage:
         self.mean_sq = np.zeros(n_channels)
         self.nu0 = np.zeros(n_channels)
         self.nu_max = np.zeros(n_channels)
-        self._prev = None  # previous two samples (for maxima) and the previous deviation sign
-        self._prev2 = None
+        self._prev = np.zeros(n_channels)  # the previous two samples (for the maxima)
+        self._prev2 = np.zeros(n_channels)
         self._t0 = math.nan
         self._t = math.nan
         self._count = 0
@@ -45,12 +54,12 @@ class FirstPassage:
         return math.isfinite(self._t0) and self._t - self._t0 >= self.min_time
 
     def update(self, t_s: float, x: np.ndarray) -> None:
-        x = np.asarray(x, dtype=float)
+        x = np.ascontiguousarray(x, dtype=float)
         if not math.isfinite(self._t0):
             self._t0 = self._t = t_s
             self.mean[:] = x
             self.mean_sq[:] = x * x
-            self._prev = x.copy()
+            self._prev[:] = x
             return
         dt = t_s - self._t
         if dt <= 0:
@@ -59,38 +68,22 @@ class FirstPassage:
         self._count += 1
         # the plain running mean until tau is covered, then exponential forgetting
         a = max(min(1.0, dt / self.tau), 1.0 / (self._count + 1))
-        up = ((self._prev - self.mean) < 0) & ((x - self.mean) >= 0)
-        peak = (
-            np.zeros(self.n, bool)
-            if self._prev2 is None
-            else (self._prev > self._prev2) & (self._prev >= x)
+        first_passage_step(
+            x,
+            self._prev,
+            self._prev2,
+            self._count > 1,  # maxima need two samples before this one
+            self.mean,
+            self.mean_sq,
+            self.nu0,
+            self.nu_max,
+            a,
+            dt,
         )
-        self.mean += a * (x - self.mean)
-        self.mean_sq += a * (x * x - self.mean_sq)
-        self.nu0 += a * (up / dt - self.nu0)
-        self.nu_max += a * (peak / dt - self.nu_max)
-        self._prev2, self._prev = self._prev, x.copy()
 
     @property
     def std(self) -> np.ndarray:
         return np.sqrt(np.maximum(self.mean_sq - self.mean**2, 0.0))
-
-    def _rate(self, r: np.ndarray) -> np.ndarray:
-        """Vanmarcke's out-crossing rate for standardised barriers r (per channel)."""
-        alpha = np.where(self.nu_max > 0, self.nu0 / np.maximum(self.nu_max, 1e-300), 1.0)
-        q = np.clip(np.sqrt(np.clip(1.0 - alpha**2, 0.0, 1.0)), 0.05, 1.0)
-        nu = np.zeros_like(r)
-        over = r <= 0  # the mean is at or beyond the barrier: crossing is certain
-        nu[over] = np.inf
-        ok = ~over & np.isfinite(r)
-        rr = r[ok]
-        e = np.exp(-0.5 * rr * rr)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            factor = (1.0 - np.exp(-math.sqrt(math.pi / 2) * q[ok] ** 1.2 * rr)) / -np.expm1(
-                -0.5 * rr * rr
-            )
-        nu[ok] = self.nu0[ok] * e * np.nan_to_num(factor, nan=1.0)
-        return nu
 
     def reliability(
         self, upper: np.ndarray, lower: np.ndarray | None, duration_s: float
@@ -101,19 +94,25 @@ class FirstPassage:
             return math.nan, np.full(self.n, math.nan)
         if duration_s <= 0:
             return 1.0, np.ones(self.n)
-        sigma = np.maximum(self.std, 1e-12 * (np.abs(upper) + 1e-30))
-        nu = self._rate((upper - self.mean) / sigma)
-        if lower is not None:
-            nu = nu + self._rate((self.mean - lower) / sigma)
-        channels = np.exp(-nu * duration_s)
-        return float(np.prod(channels)), channels
+        upper = np.ascontiguousarray(upper, dtype=float)
+        channels = np.empty(self.n)
+        total = first_passage_reliability(
+            upper,
+            upper if lower is None else np.ascontiguousarray(lower, dtype=float),
+            lower is not None,
+            self.mean,
+            self.mean_sq,
+            self.nu0,
+            self.nu_max,
+            float(duration_s),
+            channels,
+        )
+        return float(total), channels
 
     def expected_extreme(self, duration_s: float, two_sided: bool) -> np.ndarray:
         """Expected largest value (|value| if two-sided) over ``duration_s`` per channel."""
         if not self.known:
             return np.full(self.n, math.nan)
-        n = np.maximum(self.nu0 * duration_s * (2 if two_sided else 1), math.e)
-        ln = np.sqrt(2.0 * np.log(n))
-        g = ln + 0.5772 / ln
-        centre = np.abs(self.mean) if two_sided else self.mean
-        return centre + g * self.std
+        out = np.empty(self.n)
+        expected_extreme(self.mean, self.mean_sq, self.nu0, float(duration_s), two_sided, out)
+        return out
