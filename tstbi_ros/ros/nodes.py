@@ -128,21 +128,22 @@ def raise_priority(kind: str, priority: int) -> str:
         return "normal priority (neither real-time nor a lower nice value allowed)"
 
 
-def deliver_pending(node, timeout_s: float = 2.0) -> bool:
+def deliver_pending(node, timeout_s: float = 2.0) -> list[str]:
     """Wait (at most ``timeout_s`` in all) until every reliable subscriber has acknowledged
     what ``node`` published: a node that exits right after its last publish (the simulator at
     the end of the stream) would otherwise take the samples still being sent with it, and a
-    recorder would miss the end of the run. True when everything was acknowledged."""
+    recorder would miss the end of the run. Returns the topics not (yet) acknowledged."""
     import time
 
     from rclpy.duration import Duration
 
     deadline = time.monotonic() + timeout_s
-    done = True
+    pending = []
     for pub in list(node.publishers):
         left = deadline - time.monotonic()
-        done = pub.wait_for_all_acked(Duration(seconds=max(left, 0.0))) and done
-    return done
+        if not pub.wait_for_all_acked(Duration(seconds=max(left, 0.0))):
+            pending.append(pub.topic_name)
+    return pending
 
 
 def run_node(kind: str, argv: list[str]) -> int:
@@ -189,9 +190,12 @@ def run_node(kind: str, argv: list[str]) -> int:
     finally:
         executor.shutdown(timeout_sec=1.0)  # no callback may run while the node is destroyed
         if node is not None:
-            if rclpy.ok() and not deliver_pending(node):
+            pending = deliver_pending(node) if rclpy.ok() else []
+            if pending:
                 print(
-                    f"[WARN] [{kind}]: exiting with messages not yet acknowledged", file=sys.stderr
+                    f"[WARN] [{kind}]: exiting with messages on {', '.join(pending)} not yet "
+                    "acknowledged",
+                    file=sys.stderr,
                 )
             node.destroy_node()
         rclpy.try_shutdown()

@@ -101,6 +101,7 @@ POSITION_TOLERANCE_M = 5.0  # a TrainState further than this from its own kinema
 
 class SafetyNode(Node):
     REALTIME_PRIORITY = 10  # below the simulator it waits for; its look-ahead runs SCHED_IDLE
+    DDS_PROFILE = "quick_acks_fastdds.xml"  # its last samples are acknowledged before it exits
 
     def __init__(self, node_name: str = "safety", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

@@ -56,6 +56,7 @@ RELIABLE_DEEP = QoSProfile(
 
 class SimulatorNode(Node):
     REALTIME_PRIORITY = 20  # see nodes.raise_priority: the model keeps pace with the samples
+    DDS_PROFILE = "quick_acks_fastdds.xml"  # its last responses are acknowledged before it exits
 
     def __init__(self, node_name: str = "simulator", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

@@ -37,6 +37,8 @@ ADVISORY_QOS = QoSProfile(
 
 
 class TrainNode(Node):
+    DDS_PROFILE = "quick_acks_fastdds.xml"  # its last TrainState is acknowledged before it exits
+
     def __init__(self, node_name: str = "train", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         p = self.params = declare_parameters(self, PARAMS)
