@@ -72,15 +72,98 @@ def test_bit_identical_however_the_blocks_arrive(scenario):
     assert a_eng.status == STATUS_OK
 
 
-def test_duplicates_and_out_of_order_blocks_are_dropped(scenario):
+def test_duplicates_and_unknown_stations_are_dropped(scenario):
     eng = engine(scenario)
     st = scenario.stations[0]
     y, z = st.motion.y[:10], st.motion.z[:10]
     assert eng.add_block(st.station_id, 0, y, z)
     assert not eng.add_block(st.station_id, 0, y, z)  # duplicate
-    assert not eng.add_block(st.station_id, 20, y, z)  # a gap: out of order
     assert not eng.add_block("NOPE", 0, y, z)
-    assert eng.dropped == 3
+    assert eng.dropped == 2
+
+
+def _feed(eng, scenario, seconds, skip=(), swap=None, bad=None):
+    """Blocks of every station for ``seconds``; ``skip``: (station, first) pairs not sent;
+    ``swap``: (station, first) whose block is sent after the next one; ``bad``: (station,
+    first) -> a function making the block's (y, z) bad."""
+    held = None
+    for sid, k, y, z in blocks(scenario, seconds):
+        if (sid, k) in skip:
+            continue
+        if bad and (sid, k) in bad:
+            y, z = bad[(sid, k)](y, z)
+        if swap == (sid, k):
+            held = (sid, k, y, z)
+            continue
+        eng.add_block(sid, k, y, z)
+        if held and sid == held[0]:
+            eng.add_block(*held)
+            held = None
+        eng.advance()
+
+
+def test_swapped_blocks_are_reordered_bit_identically(scenario):
+    straight = engine(scenario)
+    _feed(straight, scenario, 0.6)
+    swapped = engine(scenario)
+    _feed(swapped, scenario, 0.6, swap=("GM08", 40))
+    assert swapped.dropped == 0 and swapped.status == STATUS_OK
+    a, b = straight.sim.last, swapped.sim.last
+    assert a.t_s == b.t_s and np.array_equal(a.p_n, b.p_n)
+
+
+def test_a_station_resuming_after_silence_is_readmitted_and_recovers(scenario):
+    eng = engine(scenario)
+    silent = {("GM15", k) for k in range(40, 440, 10)}  # 2 s of silence from 0.2 s
+    _feed(eng, scenario, 2.4, skip=silent)
+    assert eng.status == STATUS_DEGRADED and "GM15" in eng.detail
+    gm15 = next(s for s in eng.stations if s.station_id == "GM15")
+    assert gm15.next_index == 480  # re-admitted where it resumed: not lost for good
+    assert gm15.sequencer.gaps == 1 and gm15.sequencer.gap_samples == 400
+    _feed_from(eng, scenario, 2.4, 4.6)  # 2.2 s of valid data: the hold (2 s) has passed
+    assert eng.status == STATUS_OK, eng.detail
+    assert eng.model_time_s > 4.5
+
+
+def _feed_from(eng, scenario, t0, t1):
+    fs = scenario.sample_rate_hz
+    for sid, k, y, z in blocks(scenario, t1):
+        if k >= round(t0 * fs):
+            eng.add_block(sid, k, y, z)
+            eng.advance()
+
+
+def test_invalid_blocks_are_not_integrated_and_degrade_until_the_hold(scenario):
+    nan = lambda y, z: (np.full_like(y, np.nan), z)  # noqa: E731
+    huge = lambda y, z: (y + 80.0, z)  # noqa: E731  (8 g: beyond the physical bound)
+    eng = engine(scenario)
+    _feed(eng, scenario, 0.5, bad={("GM00", 30): nan, ("GM08", 50): huge})
+    assert eng.status == STATUS_DEGRADED
+    assert "GM00: block at sample 30 invalid: 10 non-finite samples" in eng.detail
+    assert "beyond the physical bound 50 m/s^2" in eng.detail
+    assert all(np.isfinite(eng.sim.last.p_n))  # held, never NaN in the model
+    zeroed = engine(scenario)  # the same as that station's samples held at zero acceleration
+    zero = lambda y, z: (np.zeros_like(y), np.zeros_like(z))  # noqa: E731
+    _feed(zeroed, scenario, 0.5, bad={("GM00", 30): zero, ("GM08", 50): zero})
+    assert np.array_equal(zeroed.sim.last.p_n, eng.sim.last.p_n)
+    _feed_from(eng, scenario, 0.5, 2.8)
+    assert eng.status == STATUS_OK, eng.detail
+
+
+def test_a_malformed_block_is_dropped_as_a_gap(scenario):
+    eng = engine(scenario)
+    st = scenario.stations[0]
+    y, z = st.motion.y, st.motion.z
+    assert not eng.add_block(st.station_id, 0, y[:10], z[:9])  # lengths differ
+    assert not eng.add_block(st.station_id, 0, y[:0], z[:0])  # empty
+    assert not eng.add_block(st.station_id, 0, y[:10], z[:10], sample_rate_hz=-200.0)
+    assert eng.add_block(st.station_id, 10, y[10:20], z[10:20])
+    assert eng.add_block(st.station_id, 20, y[20:30], z[20:30])
+    eng.advance()
+    gm00 = eng.stations[0]
+    assert gm00.next_index == 30 and gm00.sequencer.gap_samples == 10
+    assert gm00.counts == {"malformed": 3}
+    assert "sample_rate_hz = -200 Hz is not > 0" in gm00.problem or "missing" in gm00.problem
 
 
 def test_silent_station_degrades(scenario):

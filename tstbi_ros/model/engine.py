@@ -1,13 +1,21 @@
 """The streaming engine: the coupled model advanced as seismograph blocks arrive, clocked by
-the samples, never ahead of the data (issue 5).
+the samples, never ahead of the data.
 
-Blocks per station are accepted in order (a duplicate or an out-of-order block is dropped and
-counted, never integrated twice); every support takes the station nearest to it (or the first,
-for uniform input). ``advance()`` steps the model up to the newest sample time that every
-live station has delivered. A station silent for longer than ``station_timeout_s`` of model
-time (measured against the others) is marked stale: the model goes on with its last motion
-held at zero acceleration and the status is DEGRADED. A state that goes non-finite or grows
-without bound stops the engine with status DIVERGED.
+Every block is checked before a sample is used (:mod:`tstbi_ros.groundmotion.blockcheck`) and
+put back in order per station (:mod:`tstbi_ros.groundmotion.sequencer`: a reorder window,
+late blocks dropped and counted, a station that resumes after a silence re-admitted at its
+new index). Every support takes the station nearest to it (or the first, for uniform input).
+``advance()`` steps the model up to the newest sample time that every live station has
+delivered.
+
+The gap rule: samples that are missing (a gap, a malformed block) or cannot be trusted (an
+invalid block) are never integrated as measurements; the station's support motion is held
+there - zero acceleration, its velocity and displacement carried on by the integration - and
+the status is DEGRADED, naming the station and the reason, until the station has delivered
+valid samples for ``recovery_hold_s``. A station silent for longer than ``station_timeout_s``
+of model time (measured against the others) is stale: the model goes on with its motion held
+and DEGRADED. A state that goes non-finite or grows without bound stops the engine with status
+DIVERGED.
 
 The ground accelerations are integrated online (causal, deterministic): a second-order
 Butterworth high-pass at 0.05 Hz, then the trapezoidal rule to velocity and displacement.
@@ -16,11 +24,14 @@ Memory is bounded: only the last samples needed for interpolation are kept.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal
 
+from tstbi_ros.groundmotion.blockcheck import MALFORMED, OK, check_block
+from tstbi_ros.groundmotion.record import QUALITY_OK
+from tstbi_ros.groundmotion.sequencer import BlockSequencer
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.simulation import DivergedError, Simulation, StepOutput, TrainPath
@@ -33,8 +44,15 @@ STATUS_OK, STATUS_DEGRADED, STATUS_DIVERGED = 0, 1, 2
 class _Station:
     station_id: str
     chainage_m: float
-    next_index: int = 0  # the sample index expected next
+    sequencer: BlockSequencer
     stale: bool = False
+    problem: str = ""  # the last reason its samples were not (fully) trusted
+    problem_until: int = 0  # sample index from which it is trusted again
+    counts: dict[str, int] = field(default_factory=dict)  # invalid, malformed, degraded blocks
+
+    @property
+    def next_index(self) -> int:
+        return self.sequencer.next_index
 
 
 class StreamingSupportMotion:
@@ -56,30 +74,31 @@ class StreamingSupportMotion:
         self.n_supports = n_supports
         self.station_of_support = station_of_support
         self._sos = signal.butter(2, highpass_hz, "highpass", fs=sample_rate_hz, output="sos")
-        self._zi = [np.zeros((self._sos.shape[0], 2, 2)) for _ in range(n_stations)]
+        self._zi = [np.zeros((self._sos.shape[0], 2, 2)) for _ in range(n_stations)]  # [sec, state, y|z]
         self._base = [0] * n_stations  # sample index of the first record kept
         self._rec: list[list[np.ndarray]] = [[] for _ in range(n_stations)]  # [a y, a z, v.., u..]
         self._last = [None] * n_stations
 
-    def push(self, station: int, index: int, y: float, z: float) -> None:
-        a = np.empty(2)
-        for c, value in enumerate((y, z)):
-            out, self._zi[station][:, c] = signal.sosfilt(
-                self._sos, [value], zi=self._zi[station][:, c]
-            )
-            a[c] = out[0]
-        last = self._last[station]
-        if last is None:
-            v = np.zeros(2)
-            u = np.zeros(2)
+    def push(self, station: int, index: int, y: np.ndarray, z: np.ndarray) -> None:
+        """Append samples ``index``, ``index + 1``, ... (lateral y, vertical z, m/s^2): the
+        filter runs on from its state, the trapezoidal sums in sample order (the same
+        numbers however the samples are split into calls)."""
+        a_in = np.column_stack([y, z]).astype(float)
+        a, self._zi[station] = signal.sosfilt(self._sos, a_in, axis=0, zi=self._zi[station])
+        rows = [] if self._last[station] is not None else [np.concatenate([a[0], np.zeros(4)])]
+        if rows:  # the station's first sample: at rest
             self._base[station] = index
-        else:
-            a0, v0, u0 = last[0:2], last[2:4], last[4:6]
-            v = v0 + 0.5 * (a0 + a) * self.dt
-            u = u0 + 0.5 * (v0 + v) * self.dt
-        rec = np.concatenate([a, v, u])
-        self._last[station] = rec
-        self._rec[station].append(rec)
+            a = a[1:]
+        prev = self._last[station] if self._last[station] is not None else rows[0]
+        if a.shape[0]:
+            acc = np.vstack([prev[0:2], a])
+            dv = 0.5 * (acc[:-1] + acc[1:]) * self.dt
+            v = np.add.accumulate(np.vstack([prev[2:4], dv]), axis=0)
+            du = 0.5 * (v[:-1] + v[1:]) * self.dt
+            u = np.add.accumulate(np.vstack([prev[4:6], du]), axis=0)
+            rows.extend(np.hstack([a, v[1:], u[1:]]))
+        self._last[station] = rows[-1]
+        self._rec[station].extend(rows)
 
     def discard_before(self, t: float) -> None:
         """Drop the records no interpolation at or after time t needs."""
@@ -188,11 +207,15 @@ class StreamingEngine:
         dt_s: float = 2.0e-4,
         station_timeout_s: float = 0.5,
         output_every: int = 50,
+        reorder_window_s: float = 0.1,
+        recovery_hold_s: float = 2.0,
     ) -> None:
         if not stations:
             raise ValueError("the engine needs at least one ground-motion station")
         s = modal.structure
-        self.stations = [_Station(sid, ch) for sid, ch in stations]
+        window = round(reorder_window_s * sample_rate_hz)
+        self.stations = [_Station(sid, ch, BlockSequencer(window)) for sid, ch in stations]
+        self.hold_samples = round(recovery_hold_s * sample_rate_hz)
         chainages = np.array([ch for _, ch in stations])
         support_x = np.arange(s.n_supports) * s.span_length_m
         if uniform:
@@ -216,35 +239,106 @@ class StreamingEngine:
         self.sim.ground = self.ground  # clocked by the samples from here on
         self.timeout = station_timeout_s
         self.output_every = output_every
-        self.dropped = 0
+        self.unknown_station_blocks = 0
         self.status = STATUS_OK
         self.detail = ""
+        self._diverged = ""
         self._index = {sid: i for i, (sid, _) in enumerate(stations)}
 
     @property
     def model_time_s(self) -> float:
         return self.sim.t
 
+    @property
+    def dropped(self) -> int:
+        """Blocks dropped: unknown station, duplicate or later than the reorder window."""
+        return self.unknown_station_blocks + sum(st.sequencer.late for st in self.stations)
+
     def add_block(
-        self, station_id: str, first_sample_index: int, y: np.ndarray, z: np.ndarray
+        self,
+        station_id: str,
+        first_sample_index: int,
+        y: np.ndarray,
+        z: np.ndarray,
+        *,
+        x: np.ndarray | None = None,
+        sample_rate_hz: float | None = None,
+        quality: int = QUALITY_OK,
+        quality_detail: str = "",
     ) -> bool:
-        """Queue one block (lateral y, vertical z, m/s^2); False if dropped (unknown station,
-        duplicate or out of order). Non-finite samples enter as zero acceleration."""
+        """Offer one block (lateral y, vertical z, m/s^2; the along-line x and the block's
+        sample rate are checked when given). False if it was dropped (unknown station,
+        malformed, duplicate or late); an invalid block is accepted as a gap of its length
+        (the gap rule, see the module doc)."""
         i = self._index.get(station_id)
         if i is None:
-            self.dropped += 1
+            self.unknown_station_blocks += 1
             return False
         st = self.stations[i]
-        if first_sample_index != st.next_index:
-            self.dropped += 1
+        y, z = np.asarray(y, dtype=float), np.asarray(z, dtype=float)
+        verdict = check_block(
+            self.fs if sample_rate_hz is None else sample_rate_hz,
+            self.fs,
+            np.zeros_like(y) if x is None else np.asarray(x, dtype=float),
+            y,
+            z,
+            quality,
+            quality_detail,
+        )
+        if verdict.kind != OK:
+            st.counts[verdict.kind] = st.counts.get(verdict.kind, 0) + 1
+            end = first_sample_index + max(verdict.n_samples, 1)
+            self._note(
+                st, end, f"block at sample {first_sample_index} {verdict.kind}: {verdict.reason}"
+            )
+        if verdict.kind == MALFORMED:
+            return False  # its samples become a gap when the stream goes on
+        late_before = st.sequencer.late
+        runs = st.sequencer.push(
+            first_sample_index, verdict.n_samples, (y, z) if verdict.usable else None
+        )
+        if st.sequencer.late > late_before:
             return False
-        for k in range(y.size):
-            yk = float(y[k]) if np.isfinite(y[k]) else 0.0
-            zk = float(z[k]) if np.isfinite(z[k]) else 0.0
-            self.ground.push(i, first_sample_index + k, yk, zk)
-        st.next_index = first_sample_index + y.size
-        st.stale = False
+        self._release(i, st, runs, first_sample_index, verdict.usable)
         return True
+
+    def end_station(self, station_id: str) -> None:
+        """The station has sent its last block: release what waits in its reorder window."""
+        i = self._index.get(station_id)
+        if i is None:
+            return
+        st = self.stations[i]
+        self._release(i, st, st.sequencer.flush(), None, True)
+
+    def _release(self, i: int, st: _Station, runs, first_sample_index, usable) -> None:
+        for run in runs:
+            if run.gap:
+                zero = np.zeros(run.n)
+                self.ground.push(i, run.first, zero, zero)
+                if run.first != first_sample_index or usable:
+                    self._note(
+                        st,
+                        run.first + run.n,
+                        f"{run.n} samples missing from sample {run.first} "
+                        "(held at zero acceleration)",
+                    )
+            else:
+                self.ground.push(i, run.first, *run.payload)
+            st.stale = False
+
+    def _note(self, st: _Station, bad_until: int, reason: str) -> None:
+        st.problem = reason
+        st.problem_until = max(st.problem_until, bad_until + self.hold_samples)
+
+    def station_problems(self) -> list[str]:
+        """Why each station is not (yet) trusted: stale, or a problem within the hold."""
+        out = []
+        for st in self.stations:
+            if st.stale:
+                out.append(f"{st.station_id} silent > {self.timeout:g} s")
+            elif st.next_index < st.problem_until:
+                out.append(f"{st.station_id}: {st.problem}")
+        return out
 
     def set_train_speed(self, model_time_s: float, speed_mps: float) -> None:
         """The train's speed from ``model_time_s`` on (applied when the model gets there)."""
@@ -254,17 +348,28 @@ class StreamingEngine:
         """Newest model time that every live station covers (s)."""
         live = [st for st in self.stations if not st.stale]
         if not live:
+            self._update_status()
             return self.sim.t
         newest = max(st.next_index for st in self.stations)
         for st in live:  # a station far behind the others is silent: mark it, go on without
             if (newest - st.next_index) / self.fs > self.timeout:
                 st.stale = True
         live = [st for st in self.stations if not st.stale]
-        stale = [st.station_id for st in self.stations if st.stale]
-        if stale and self.status != STATUS_DIVERGED:
-            self.status = STATUS_DEGRADED
-            self.detail = f"station(s) {', '.join(stale)} silent > {self.timeout:g} s"
+        self._update_status()
         return (min(st.next_index for st in live) - 1) / self.fs
+
+    def fail(self, reason: str) -> None:
+        """Stop the engine as failed (status DIVERGED with ``reason``): no further steps."""
+        self._diverged = reason
+        self._update_status()
+
+    def _update_status(self) -> None:
+        if self._diverged:
+            self.status, self.detail = STATUS_DIVERGED, self._diverged
+            return
+        problems = self.station_problems()
+        self.status = STATUS_DEGRADED if problems else STATUS_OK
+        self.detail = "; ".join(problems)
 
     def advance(self) -> list[StepOutput]:
         """Step up to the data horizon; returns every ``output_every``-th step's output."""
@@ -276,7 +381,7 @@ class StreamingEngine:
             out = self.sim.advance(horizon_steps - self.sim.steps, self.output_every)
         except DivergedError as exc:
             out = getattr(exc, "outputs", [])
-            self.status = STATUS_DIVERGED
-            self.detail = str(exc)
+            self._diverged = str(exc)
+            self._update_status()
         self.ground.discard_before(self.sim.t)
         return out

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tstbi_ros.datafiles import DataFileError
 from tstbi_ros.model.vehicle import (
     DOFS_PER_CAR,
     CarParams,
@@ -54,6 +55,11 @@ class Consist:
 def build_consist(kinds: list[str] | None = None) -> Consist:
     order, params, g = load_consist()
     kinds = list(kinds or order)
+    unknown = [k for k in kinds if k not in params]
+    if unknown:
+        raise DataFileError(
+            f"car kind {unknown[0]!r} is not defined; the kinds are {', '.join(sorted(params))}"
+        )
     cars = tuple(params[k] for k in kinds)
     mats = [car_matrices(c) for c in cars]
     offsets = []

@@ -89,6 +89,20 @@ def load_consist() -> tuple[list[str], dict[str, CarParams], float]:
     return consist, cars, float(doc["consist"]["gravity_mps2"])
 
 
+# A TrainState faster than the consist's maximum by more than this factor is not believed.
+SPEED_MARGIN = 1.2
+
+
+def max_train_speed_mps() -> float:
+    """The highest speed a TrainState may report (m/s): the consist's maximum
+    (``[consist] max_speed_kmh`` of ``data/model/vehicles.toml``) times ``SPEED_MARGIN``."""
+    name = "tstbi_ros/data/model/vehicles.toml [consist]"
+    v = load_packaged("model/vehicles.toml")["consist"].get("max_speed_kmh")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+        raise DataFileError(f"{name}: max_speed_kmh = {v!r} must be a number > 0 (km/h)")
+    return float(v) / 3.6 * SPEED_MARGIN
+
+
 class _Body:
     def __init__(self, offset: int, n: int) -> None:
         self.offset, self.n = offset, n

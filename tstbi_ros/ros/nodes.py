@@ -91,10 +91,17 @@ def spin_nodes(nodes: list, executor, required: list | None = None) -> int:
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001
-        # a callback raised: this node failed; say so, exit non-zero
+        # a callback raised: this node failed; its fail-safe output first, then exit 1
         if not rclpy.ok():  # ... unless the context was being shut down (SIGINT/SIGTERM):
             return EXIT_OK  # rclpy can raise from a half-destroyed entity then; a stop
-        _log_error(f"{type(exc).__name__}: {exc}")
+        text = f"{type(exc).__name__}: {exc}"
+        for node in nodes:
+            if hasattr(node, "fail_safe"):
+                try:
+                    node.fail_safe(text)
+                except Exception as inner:  # noqa: BLE001 - reported with the failure
+                    text += f" (fail-safe output failed: {inner})"
+        _log_error(text)
         return EXIT_FAILED
     code = EXIT_OK
     for node in nodes:
@@ -190,7 +197,9 @@ def run_node(kind: str, argv: list[str]) -> int:
     finally:
         executor.shutdown(timeout_sec=1.0)  # no callback may run while the node is destroyed
         if node is not None:
-            pending = deliver_pending(node) if rclpy.ok() else []
+            # a stop request must end within a second; a finished run waits longer for acks
+            wait_s = 0.5 if _STOP.is_set() else 2.0
+            pending = deliver_pending(node, wait_s) if rclpy.ok() else []
             if pending:
                 print(
                     f"[WARN] [{kind}]: exiting with messages on {', '.join(pending)} not yet "

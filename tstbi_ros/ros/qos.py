@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from rclpy.duration import Duration
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
+    LivelinessPolicy,
     QoSProfile,
     ReliabilityPolicy,
 )
@@ -27,6 +29,20 @@ _HIS = {
     HistoryPolicy.KEEP_ALL: "keep_all",
     HistoryPolicy.SYSTEM_DEFAULT: "system_default",
 }
+
+
+ADVISORY_LEASE_S = 1.0
+# SpeedAdvisory: reliable, transient-local depth 1 (a late joiner gets the advisory in force),
+# and a liveliness lease, so a subscriber learns within ADVISORY_LEASE_S that no live writer
+# is left (the train node brakes then). A subscriber asking for no lease matches as well.
+ADVISORY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    liveliness=LivelinessPolicy.AUTOMATIC,
+    liveliness_lease_duration=Duration(seconds=ADVISORY_LEASE_S),
+)
 
 
 def to_dict(profile: QoSProfile) -> QosDict:

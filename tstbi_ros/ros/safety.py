@@ -13,6 +13,10 @@ look-ahead for REDUCE_SPEED targets in a process of its own at a lower priority
 whatever its speed). Nothing it cannot
 trust reads as PROCEED: before the first trusted response, and whenever an input is missing,
 stale, NaN or inconsistent, the advisory is at the configured safe level with the reason.
+Every message is checked before use (GroundMotion blocks as the simulator checks them,
+TrainState by ``tstbi_ros.control.train_state``); a bad one is counted per topic and station
+and logged. During an alert no PROCEED goes out before the alert is assessed. An unexpected
+failure publishes a latched STOP naming it before the node exits 1.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import (
     EarthquakeAlert,
     GroundMotion,
@@ -36,8 +40,12 @@ from tstbi_msgs.msg import (
 )
 from tstbi_msgs.srv import AcknowledgeStop, GetAdvisory
 
+from tstbi_ros.control.train_state import train_state_problem
+from tstbi_ros.model.vehicle import max_train_speed_mps
+from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.ground_motion import ALERT_QOS
 from tstbi_ros.ros.params import Param, declare_parameters
+from tstbi_ros.ros.qos import ADVISORY_QOS
 from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.errors import SafetyConfigError
@@ -49,7 +57,9 @@ from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
     AlertSeen,
     Health,
+    alert_arrival_s,
     alert_conditions,
+    assessment_conditions,
     health_conditions,
     index_conditions,
     lookahead_conditions,
@@ -85,17 +95,24 @@ PARAMS = [
     Param("train_state_topic", "/train_state", "TrainState topic"),
     Param("advisory_topic", "/speed_advisory", "SpeedAdvisory topic"),
     Param("indices_topic", "/safety_indices", "SafetyIndices topic"),
+    Param(
+        "reorder_window_s",
+        0.1,
+        "a block ahead of the next expected waits this long (of samples) for the missing one",
+        lambda v: None if v >= 0 else "must be >= 0",
+    ),
+    Param(
+        "recovery_hold_s",
+        2.0,
+        "a station is trusted again after this much valid data (s of samples)",
+        lambda v: None if v >= 0 else "must be >= 0",
+    ),
 ]
 
 DEEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE
 )
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+LATCHED = ADVISORY_QOS
 POSITION_TOLERANCE_M = 5.0  # a TrainState further than this from its own kinematics jumped
 
 
@@ -121,11 +138,18 @@ class SafetyNode(Node):
         from tstbi_ros.model.train import build_consist
 
         scenario = load_scenario(p["scenario"] or None)
+        self.scenario = scenario
         self.records = StationRecords(
             [(s.station_id, s.chainage_m) for s in scenario.stations],
             scenario.sample_rate_hz,
             wave_delays_s=scenario.wave_delays_s,
+            reorder_window_s=p["reorder_window_s"],
+            recovery_hold_s=p["recovery_hold_s"],
         )
+        self.station_index = {s.station_id: i for i, s in enumerate(scenario.stations)}
+        self.epoch_s: dict[str, float] = {}  # record clock of each station's sample 0
+        self.faults = InputFaults(self.get_logger())
+        self.max_speed_mps = max_train_speed_mps()
         self.n_stations = len(scenario.stations)
         self.consist = build_consist(p["cars"] or None)
         self.modal = default_modal(None, None, p["approach_length_m"] or None)
@@ -172,6 +196,8 @@ class SafetyNode(Node):
         self.train_problem = ""
         self.train_problem_wall = -math.inf
         self.last_train: TrainState | None = None
+        self.last_train_wall = math.nan
+        self.lookahead_since = -math.inf  # wall start of the newest completed search
         self.index_conds: list[Condition] = []
         self.states = []
         self.target_mps = math.nan  # from the look-ahead; lowest so far in this event
@@ -181,13 +207,16 @@ class SafetyNode(Node):
         self.policy = AdvisoryPolicy(self.cfg.indices.hold_s, self._conditions()[0])
         self.adv_pub = self.create_publisher(SpeedAdvisory, p["advisory_topic"], LATCHED)
         self.idx_pub = self.create_publisher(SafetyIndices, p["indices_topic"], DEEP)
-        self.create_subscription(TrainResponse, p["response_topic"], self._on_response, DEEP)
-        self.create_subscription(GroundMotion, p["ground_motion_topic"], self._on_ground, DEEP)
-        self.create_subscription(EarthquakeAlert, p["alert_topic"], self._on_alert, ALERT_QOS)
-        self.create_subscription(TrainState, p["train_state_topic"], self._on_train, 100)
+        for cls, topic, callback, qos in (
+            (TrainResponse, p["response_topic"], self._on_response, DEEP),
+            (GroundMotion, p["ground_motion_topic"], self._on_ground, DEEP),
+            (EarthquakeAlert, p["alert_topic"], self._on_alert, ALERT_QOS),
+            (TrainState, p["train_state_topic"], self._on_train, 100),
+        ):
+            self.create_subscription(cls, topic, guarded(self, topic, callback), qos)
         self.create_service(GetAdvisory, "~/get_advisory", self._srv_get)
         self.create_service(AcknowledgeStop, "~/acknowledge_stop", self._srv_ack)
-        self.create_timer(0.05, self._watchdog)
+        self.create_timer(0.05, guarded(self, "watchdog timer", self._watchdog))
         self.advisories = 0
         self.error: BaseException | None = None
         self._publish(self.policy.current)
@@ -198,11 +227,8 @@ class SafetyNode(Node):
 
     # -- inputs -------------------------------------------------------------------------------
     def _on_response(self, msg: TrainResponse) -> None:
-        try:
-            with self.lock:
-                self._response(msg)
-        except Exception as exc:  # the node's failure: reported, exit 1  # noqa: BLE001
-            self.error = exc
+        with self.lock:
+            self._response(msg)
 
     def _response(self, msg: TrainResponse) -> None:
         now = time.monotonic()
@@ -231,6 +257,8 @@ class SafetyNode(Node):
         if not problem and msg.train_id != self.params["train_id"]:
             problem = f"train_id {msg.train_id!r} is not {self.params['train_id']!r}"
         self.response_problem = problem
+        if problem:
+            self.faults.report(self.params["response_topic"], msg.train_id or "?", problem)
         if problem or self.monitor is None or msg.status == TrainResponse.STATUS_DIVERGED:
             self.index_conds = []
             self._decide()
@@ -270,42 +298,78 @@ class SafetyNode(Node):
 
     def _on_ground(self, msg: GroundMotion) -> None:
         with self.lock:
-            self.gm_last_wall[msg.station_id] = time.monotonic()
-            if msg.end_of_stream:
-                self.gm_ended.add(msg.station_id)
-            self.records.add(
-                msg.station_id,
+            sid = msg.station_id
+            accepted, problem = self.records.add(
+                sid,
                 int(msg.first_sample_index),
-                np.asarray(msg.accel_x),
-                np.asarray(msg.accel_y),
-                np.asarray(msg.accel_z),
+                msg.accel_x,
+                msg.accel_y,
+                msg.accel_z,
+                sample_rate_hz=float(msg.sample_rate_hz),
+                quality=int(msg.quality),
+                quality_detail=msg.quality_detail,
             )
+            if problem:
+                self.faults.report(self.params["ground_motion_topic"], sid or "?", problem)
+            if sid not in self.station_index:
+                return  # an unknown station says nothing about the known ones
+            self.gm_last_wall[sid] = time.monotonic()
+            if accepted and sid not in self.epoch_s:
+                t0 = msg.first_sample_time.sec + 1e-9 * msg.first_sample_time.nanosec
+                self.epoch_s[sid] = t0 - int(msg.first_sample_index) / self.records.fs
+            if msg.end_of_stream:
+                self.records.end_station(sid)
+                self.gm_ended.add(sid)
             self._yield_to_simulator()
 
     def _on_alert(self, msg: EarthquakeAlert) -> None:
         with self.lock:
+            topic = self.params["alert_topic"]
+            trigger = TRIGGER_NAMES.get(int(msg.trigger))
+            pga = float(msg.pga_mps2)
+            if trigger is None:
+                self.faults.report(topic, msg.station_id, f"unknown trigger {msg.trigger}")
+            if not (math.isfinite(pga) and pga >= 0):
+                self.faults.report(topic, msg.station_id, f"pga_mps2 = {pga}")
+                pga = math.inf  # an alert is never weakened by a bad value: every rule fires
+            i = self.station_index.get(msg.station_id)
+            arrival = math.nan
+            if i is not None and msg.station_id in self.epoch_s:
+                fired = msg.trigger_time.sec + 1e-9 * msg.trigger_time.nanosec
+                arrival = alert_arrival_s(
+                    fired - self.epoch_s[msg.station_id],
+                    i,
+                    tuple(self.records.chainages),
+                    self.scenario.wave_delays_s,
+                    self.bridge_end_m,
+                )
             a = AlertSeen(
-                TRIGGER_NAMES.get(int(msg.trigger), "unknown"),
+                trigger or "unknown",
                 msg.station_id,
-                float(msg.pga_mps2),
+                pga,
                 float(msg.jma_intensity),
+                arrival,
+                time.monotonic(),
             )
-            self.alerts.append((time.monotonic(), a))
-            self.get_logger().info(f"earthquake alert {a.trigger} at {a.station_id}")
+            self.alerts.append((a.received_s, a))
+            self.get_logger().info(
+                f"earthquake alert {a.trigger} at {a.station_id}; its motion reaches the "
+                f"bridge at model time {arrival:.2f} s"
+            )
             self._decide()
 
     def _on_train(self, msg: TrainState) -> None:
         with self.lock:
-            problem = ""
-            if not (math.isfinite(msg.speed_mps) and math.isfinite(msg.chainage_m)):
-                problem = f"speed {msg.speed_mps} m/s, chainage {msg.chainage_m} m not finite"
-            elif msg.speed_mps < 0:
-                problem = f"speed {msg.speed_mps} m/s is negative"
-            elif msg.train_id != self.params["train_id"]:
-                problem = f"train_id {msg.train_id!r} is not {self.params['train_id']!r}"
-            elif self._stamp_age_s(msg.header.stamp) > self.cfg.fail_safe.response_timeout_s:
-                problem = f"header stamp {self._stamp_age_s(msg.header.stamp):.2f} s old (stale)"
-            elif self.last_train is not None:
+            problem = train_state_problem(
+                msg.train_id,
+                self.params["train_id"],
+                msg.chainage_m,
+                msg.speed_mps,
+                self._stamp_age_s(msg.header.stamp),
+                max_speed_mps=self.max_speed_mps,
+                max_age_s=self.cfg.fail_safe.response_timeout_s,
+            )
+            if not problem and self.last_train is not None:
                 dt = (
                     msg.header.stamp.sec
                     - self.last_train.header.stamp.sec
@@ -320,9 +384,23 @@ class SafetyNode(Node):
                     )
             if problem:
                 self.train_problem, self.train_problem_wall = problem, time.monotonic()
+                self.faults.report(self.params["train_state_topic"], msg.train_id or "?", problem)
                 self.get_logger().warning(f"TrainState not trusted: {problem}")
                 self._decide()
+                return
             self.last_train = msg
+            self.last_train_wall = time.monotonic()
+
+    def fail_safe(self, text: str) -> None:
+        """The node's own unexpected failure: a latched STOP naming it, published first."""
+        with self.lock:
+            fs = self.cfg.fail_safe
+            adv = self.policy.update(
+                self.model_time,
+                [Condition(fs.safety_failed, fs.safety_failed, "safety_failed", text)],
+            )
+            if adv is not None:
+                self._publish(adv)
 
     # -- decisions ----------------------------------------------------------------------------
     def _health(self) -> Health:
@@ -338,6 +416,7 @@ class SafetyNode(Node):
         if now - self.train_problem_wall > 2.0:
             self.train_problem = ""
         seen = math.isfinite(self.last_response_wall)
+        train_seen = math.isfinite(self.last_train_wall)
         return Health(
             limit_set_error=self.limit_error,
             responses_seen=seen,
@@ -350,6 +429,11 @@ class SafetyNode(Node):
             alert_active=bool(self.alerts),
             train_state_problem=self.train_problem,
             streams_ended=gm_seen and len(self.gm_ended) == self.n_stations,
+            ground_motion_problems=tuple(
+                f"{sid}: {why}" for sid, why in sorted(self.records.problems().items())
+            ),
+            train_state_seen=train_seen,
+            train_state_age_s=now - self.last_train_wall if train_seen else math.inf,
         )
 
     def _conditions(self) -> list[Condition]:
@@ -357,6 +441,9 @@ class SafetyNode(Node):
         conds = health_conditions(h, self.cfg) + list(self.index_conds)
         conds += alert_conditions([a for _, a in self.alerts], self.cfg)
         conds += lookahead_conditions(self.current_unsafe, self.target_mps, self.cfg)
+        conds += assessment_conditions(
+            [a for _, a in self.alerts], self.model_time, self.lookahead_since, self.cfg
+        )
         return conds
 
     def _decide(self) -> None:
@@ -391,6 +478,7 @@ class SafetyNode(Node):
         try:
             with self.lock:  # a snapshot: the stream goes on while the search runs
                 records = copy.deepcopy(self.records)
+                started = time.monotonic()
             wall = time.perf_counter()
             target, tried = self.lookahead.target_speed(records, t_s, x_m, v_mps)
             text = ", ".join(
@@ -405,6 +493,7 @@ class SafetyNode(Node):
                     target if math.isnan(self.target_mps) else min(self.target_mps, target)
                 )
                 self.current_unsafe = unsafe_reason(tried, target)
+                self.lookahead_since = started
                 self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
                 self._decide()
         except Exception as exc:  # noqa: BLE001
@@ -465,8 +554,16 @@ class SafetyNode(Node):
     # -- services -----------------------------------------------------------------------------
     def _srv_get(self, request, response):
         with self.lock:
+            own = self.params["train_id"]
+            if request.train_id and request.train_id != own:
+                response.valid = False
+                response.message = (
+                    f"train {request.train_id!r} is not served by this node (it serves {own!r})"
+                )
+                return response
             response.advisory = self._advisory_msg(self.policy.current)
             response.valid = True  # the node decides from its start (CAUTION, waiting)
+            response.message = ""
         return response
 
     def _srv_ack(self, request, response):

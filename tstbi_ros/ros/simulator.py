@@ -4,9 +4,13 @@ Subscribes ``GroundMotion`` (all stations) and ``TrainState``; publishes ``Train
 ``publish_rate_hz`` of model time. The model is clocked by the samples: it advances, in the
 callback of each block, exactly to the newest sample every live station has delivered, so a
 replay gives the same responses at any playback speed. Duplicate or out-of-order blocks are
-dropped and counted. The stations (ids, chainages, sample rate) come from the same
-ground-motion scenario the ground_motion node streams (``scenario``; empty: the default).
-A ``TrainState`` sets the speed from the current model time on.
+put back in order, invalid ones held as gaps (the engine's gap rule), bad messages counted
+per topic and station and said in ``status_detail``. The stations (ids, chainages, sample
+rate) come from the same ground-motion scenario the ground_motion node streams
+(``scenario``; empty: the default). A believed ``TrainState`` (see
+``tstbi_ros.control.train_state``) sets the speed from the current model time on; one that is
+not believed is ignored, the last trusted state kept, and the reason said. An unexpected
+failure publishes a last response with STATUS_DIVERGED naming it before the node exits 1.
 """
 
 from __future__ import annotations
@@ -18,11 +22,14 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import GroundMotion, TrainResponse, TrainState
 
+from tstbi_ros.control.train_state import train_state_problem
 from tstbi_ros.groundmotion.scenario import load_scenario
 from tstbi_ros.model.engine import STATUS_DEGRADED, STATUS_DIVERGED, StreamingEngine
 from tstbi_ros.model.irregularity import sample_irregularity
 from tstbi_ros.model.run import default_modal
 from tstbi_ros.model.train import build_consist
+from tstbi_ros.model.vehicle import max_train_speed_mps
+from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.params import Param, declare_parameters, positive
 
 PARAMS = [
@@ -46,6 +53,19 @@ PARAMS = [
     Param("dt_s", 2.0e-4, "model time step (s); must divide the sample interval", positive),
     Param("publish_rate_hz", 100.0, "TrainResponse rate in model time (Hz)", positive),
     Param("station_timeout_s", 0.5, "a station this far behind the others is stale (s)", positive),
+    Param(
+        "reorder_window_s",
+        0.1,
+        "a block ahead of the next expected waits this long (of samples) for the missing one",
+        lambda v: None if v >= 0 else "must be >= 0",
+    ),
+    Param(
+        "recovery_hold_s",
+        2.0,
+        "a station is trusted again after this much valid data (s of samples)",
+        lambda v: None if v >= 0 else "must be >= 0",
+    ),
+    Param("train_state_max_age_s", 0.5, "a TrainState stamped longer ago is stale (s)", positive),
     Param("exit_at_end", False, "finish when every station has ended its stream"),
 ]
 
@@ -87,16 +107,28 @@ class SimulatorNode(Node):
             dt_s=p["dt_s"],
             station_timeout_s=p["station_timeout_s"],
             output_every=every,
+            reorder_window_s=p["reorder_window_s"],
+            recovery_hold_s=p["recovery_hold_s"],
         )
+        self.max_speed_mps = max_train_speed_mps()
+        self.faults = InputFaults(self.get_logger())
+        self.train_problem = ""
         self.ended: set[str] = set()
         self.n_stations = len(scenario.stations)
-        self.quality_notes: dict[str, str] = {}
         self.static = self.consist.static_wheel_loads()
         self.pub = self.create_publisher(TrainResponse, p["response_topic"], RELIABLE_DEEP)
         self.create_subscription(
-            GroundMotion, p["ground_motion_topic"], self._on_block, RELIABLE_DEEP
+            GroundMotion,
+            p["ground_motion_topic"],
+            guarded(self, p["ground_motion_topic"], self._on_block),
+            RELIABLE_DEEP,
         )
-        self.create_subscription(TrainState, p["train_state_topic"], self._on_train, 100)
+        self.create_subscription(
+            TrainState,
+            p["train_state_topic"],
+            guarded(self, p["train_state_topic"], self._on_train),
+            100,
+        )
         self.published = 0
         self.error: BaseException | None = None
         self.finished = threading.Event()
@@ -107,34 +139,73 @@ class SimulatorNode(Node):
         )
 
     def _on_train(self, msg: TrainState) -> None:
-        if not np.isfinite(msg.speed_mps) or msg.speed_mps < 0:
-            self.get_logger().error(f"TrainState speed {msg.speed_mps} m/s rejected")
+        now = self.get_clock().now().nanoseconds * 1e-9
+        age = now - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        problem = train_state_problem(
+            msg.train_id,
+            self.params["train_id"],
+            msg.chainage_m,
+            msg.speed_mps,
+            age,
+            max_speed_mps=self.max_speed_mps,
+            max_age_s=self.params["train_state_max_age_s"],
+        )
+        if problem:
+            self.train_problem = f"TrainState not believed ({problem}): last trusted state kept"
+            self.faults.report(self.params["train_state_topic"], msg.train_id or "?", problem)
             return
+        self.train_problem = ""
         self.engine.set_train_speed(self.engine.model_time_s, float(msg.speed_mps))
 
     def _on_block(self, msg: GroundMotion) -> None:
-        try:
-            accepted = self.engine.add_block(
-                msg.station_id,
-                int(msg.first_sample_index),
-                np.asarray(msg.accel_y),
-                np.asarray(msg.accel_z),
+        e = self.engine
+        station = next((s for s in e.stations if s.station_id == msg.station_id), None)
+        before = dict(station.counts) if station else {}
+        accepted = e.add_block(
+            msg.station_id,
+            int(msg.first_sample_index),
+            np.asarray(msg.accel_y, dtype=float),
+            np.asarray(msg.accel_z, dtype=float),
+            x=np.asarray(msg.accel_x, dtype=float),
+            sample_rate_hz=float(msg.sample_rate_hz),
+            quality=int(msg.quality),
+            quality_detail=msg.quality_detail,
+        )
+        topic = self.params["ground_motion_topic"]
+        if station is None:
+            self.faults.report(topic, msg.station_id or "?", "unknown station: dropped")
+        elif station.counts != before and (
+            station.counts.get("invalid", 0) > before.get("invalid", 0)
+            or station.counts.get("malformed", 0) > before.get("malformed", 0)
+        ):
+            self.faults.report(topic, msg.station_id, station.problem)
+        elif not accepted:
+            self.faults.report(
+                topic, msg.station_id, f"block at sample {msg.first_sample_index} late: dropped"
             )
-            if accepted and msg.quality != GroundMotion.QUALITY_OK:
-                # flagged samples enter as zero acceleration: the output cannot read as OK
-                self.quality_notes[msg.station_id] = msg.quality_detail or "quality flag"
-                self.engine.status = max(self.engine.status, STATUS_DEGRADED)
-            if msg.end_of_stream:
-                self.ended.add(msg.station_id)
-            for out in self.engine.advance():
-                self._publish(out)
-            if self.engine.status == STATUS_DIVERGED:
-                self._publish(self.engine.sim.last)
-            if self.params["exit_at_end"] and len(self.ended) == self.n_stations:
-                self.finished.set()
-        except Exception as exc:  # noqa: BLE001
-            # a failure here is the node's failure: reported, exit 1
-            self.error = exc
+        if msg.end_of_stream and station is not None:
+            e.end_station(msg.station_id)
+            self.ended.add(msg.station_id)
+        for out in e.advance():
+            self._publish(out)
+        if e.status == STATUS_DIVERGED:
+            self._publish(e.sim.last)
+        if self.params["exit_at_end"] and len(self.ended) == self.n_stations:
+            self.finished.set()
+
+    def fail_safe(self, text: str) -> None:
+        """A last response that no receiver can take as valid: STATUS_DIVERGED, the cause."""
+        self.engine.fail(f"simulator failed: {text}")
+        last = getattr(self.engine.sim, "last", None)
+        if last is not None:
+            self._publish(last)
+            return
+        msg = TrainResponse()  # nothing integrated yet: a response without values
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.train_id = self.params["train_id"]
+        msg.status = TrainResponse.STATUS_DIVERGED
+        msg.status_detail = self.engine.detail
+        self.pub.publish(msg)
 
     def _publish(self, out) -> None:
         e = self.engine
@@ -160,9 +231,12 @@ class SimulatorNode(Node):
         msg.girder_midspan_accel_lateral_mps2 = out.girder_mid_acc_y
         msg.status = int(e.status)
         details = [e.detail] if e.detail else []
-        details += [f"{k}: {v}" for k, v in sorted(self.quality_notes.items())]
+        if self.train_problem:
+            details.append(self.train_problem)
+        if self.faults.counts:
+            details.append(f"bad messages: {self.faults.summary()}")
         if e.dropped:
-            details.append(f"{e.dropped} blocks dropped (duplicate or out of order)")
+            details.append(f"{e.dropped} blocks dropped (duplicate or late)")
         msg.status_detail = "; ".join(details)
         self.pub.publish(msg)
         self.published += 1

@@ -1,17 +1,25 @@
 """``train`` node: emulates train control. Publishes ``TrainState`` (chainage, speed,
 acceleration) and applies ``SpeedAdvisory`` with realistic braking (see
 ``tstbi_ros.control.braking``), clocked by the model time of the ``TrainResponse`` stream;
-``open_loop:=true`` keeps the speed constant."""
+``open_loop:=true`` keeps the speed constant.
+
+Fail-safe: an advisory it cannot understand (unknown level, a REDUCE_SPEED target that is not
+a speed) is taken as STOP; so is the loss of the advisory's publisher - the safety node's
+writer offers liveliness with a lease of ``ros.qos.ADVISORY_LEASE_S`` (1 s), and when no live writer
+is left (the node exited, or was killed and missed its lease) the train brakes to a stop.
+"""
 
 from __future__ import annotations
 
 import math
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import SpeedAdvisory, TrainResponse, TrainState
 
-from tstbi_ros.control.braking import BrakingParams, TrainControl
+from tstbi_ros.control.braking import STOP, BrakingParams, TrainControl
+from tstbi_ros.ros.faults import InputFaults, guarded
+from tstbi_ros.ros.qos import ADVISORY_QOS
 from tstbi_ros.ros.params import Param, declare_parameters, non_negative, positive
 
 PARAMS = [
@@ -28,12 +36,6 @@ PARAMS = [
     Param("train_state_topic", "/train_state", "TrainState topic"),
 ]
 
-ADVISORY_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 
 
 class TrainNode(Node):
@@ -53,10 +55,22 @@ class TrainNode(Node):
             p["speed_kmh"] / 3.6,
         )
         self.pub = self.create_publisher(TrainState, p["train_state_topic"], 100)
+        self.faults = InputFaults(self.get_logger())
+        self.error: BaseException | None = None
+        self.advisory_writers = 0
         self.create_subscription(
-            SpeedAdvisory, p["advisory_topic"], self._on_advisory, ADVISORY_QOS
+            SpeedAdvisory,
+            p["advisory_topic"],
+            guarded(self, p["advisory_topic"], self._on_advisory),
+            ADVISORY_QOS,
+            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness),
         )
-        self.create_subscription(TrainResponse, p["response_topic"], self._on_response, 1000)
+        self.create_subscription(
+            TrainResponse,
+            p["response_topic"],
+            guarded(self, p["response_topic"], self._on_response),
+            1000,
+        )
         self._next_state_t = 0.0
         self.get_logger().info(
             f"train {p['train_id']}: {p['speed_kmh']:g} km/h from {p['start_m']:g} m, "
@@ -68,10 +82,34 @@ class TrainNode(Node):
             )
         )
 
+    def _on_liveliness(self, info) -> None:
+        self.advisory_writers = info.alive_count
+        if info.alive_count == 0 and info.alive_count_change < 0:
+            self.fail_safe("the safety node's advisory publisher is lost (liveliness)")
+
+    def fail_safe(self, text: str) -> None:
+        """Brake to a stop: nothing tells this train what is safe any more."""
+        if self.control.level != STOP:
+            self.control.advise(self.control.t, STOP, 0.0)
+        self.get_logger().error(
+            f"model t {self.control.t:.2f} s, {self.control.v * 3.6:.1f} km/h: {text}: STOP"
+        )
+
     def _on_advisory(self, msg: SpeedAdvisory) -> None:
         if msg.train_id and msg.train_id != self.params["train_id"]:
             return
-        self.control.advise(self.control.t, int(msg.level), float(msg.target_speed_mps))
+        level, target = int(msg.level), float(msg.target_speed_mps)
+        problem = ""
+        if level not in (SpeedAdvisory.PROCEED, SpeedAdvisory.CAUTION,
+                         SpeedAdvisory.REDUCE_SPEED, SpeedAdvisory.STOP):
+            problem = f"unknown level {level}"
+        elif level == SpeedAdvisory.REDUCE_SPEED and not (math.isnan(target) or (math.isfinite(target) and target >= 0)):
+            problem = f"REDUCE_SPEED target {target} m/s is not a speed"
+        if problem:
+            self.faults.report(self.params["advisory_topic"], msg.train_id or "?", problem)
+            self.fail_safe(f"advisory #{msg.sequence} not understood ({problem})")
+            return
+        self.control.advise(self.control.t, level, target)
         target = (
             ""
             if math.isnan(msg.target_speed_mps)

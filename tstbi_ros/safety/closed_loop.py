@@ -29,6 +29,8 @@ from tstbi_ros.safety.policy import CAUTION, STOP, PolicyConfig
 from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
     AlertSeen,
+    alert_arrival_s,
+    assessment_conditions,
     alert_conditions,
     index_conditions,
     lookahead_conditions,
@@ -104,12 +106,14 @@ def run_closed_loop(
     bridge_end = s.span_starts_m[-1] + s.span_length_m
     result = ClosedLoopResult([], {})
     ts, vs = [], []
+    model_t = 0.0
     index_conds: list[Condition] = []
 
     def conditions() -> list[Condition]:
         conds = list(index_conds)
         conds += alert_conditions([a for _, a in alerts], policy)
         conds += lookahead_conditions(current_unsafe, target, policy)
+        conds += assessment_conditions([a for _, a in alerts], model_t, last_lookahead, policy)
         return conds
 
     adv_policy = AdvisoryPolicy(
@@ -127,12 +131,17 @@ def run_closed_loop(
         t_block = (b.first_sample_index + b.x.size - 1) / fs
         records.add(b.station_id, b.first_sample_index, b.x, b.y, b.z)
         for a in detectors[b.station_index].update(b.x, b.y, b.z):
-            alerts.append(
-                (
-                    t_block,
-                    AlertSeen(TRIGGER_NAMES[a.trigger], b.station_id, a.pga_mps2, a.jma_intensity),
-                )
+            arrival = alert_arrival_s(
+                a.sample_index / fs,
+                b.station_index,
+                tuple(ch for _, ch in stations),
+                scenario.wave_delays_s,
+                bridge_end,
             )
+            seen = AlertSeen(
+                TRIGGER_NAMES[a.trigger], b.station_id, a.pga_mps2, a.jma_intensity, arrival, t_block
+            )
+            alerts.append((t_block, seen))
         engine.add_block(b.station_id, b.first_sample_index, b.y, b.z)
         if b.station_index != len(stations) - 1:
             continue
@@ -140,6 +149,7 @@ def run_closed_loop(
             if o.t_s > duration_s:
                 break
             train.advance(o.t_s)
+            model_t = o.t_s
             sample = ResponseSample(
                 o.t_s,
                 o.front_m,

@@ -1,6 +1,12 @@
 """The ground motion as the safety node keeps it: per station the samples received (bounded),
 whether it has subsided (for releasing a latched STOP), and the support accelerations of a
-look-ahead window, continued beyond the newest sample by a forecast:
+look-ahead window, continued beyond the newest sample by a forecast.
+
+Blocks are checked and put in order as the simulator does (the block check, the reorder
+window, the gap rule): samples that are missing or invalid are kept as NaN, so they never
+read as quiet ground - a station with NaN in the quiet window has not subsided - and a
+station is "not trusted" until it has delivered valid samples for ``recovery_hold_s``. The
+look-ahead reads NaN as zero acceleration (the model's gap rule). The forecast:
 
 - wave passage known (the scenario's stations share one motion arriving with known delays):
   a station's future is the motion already recorded at a station the waves reach earlier,
@@ -13,6 +19,10 @@ import math
 
 import numpy as np
 
+from tstbi_ros.groundmotion.blockcheck import MALFORMED, OK, check_block
+from tstbi_ros.groundmotion.record import QUALITY_OK
+from tstbi_ros.groundmotion.sequencer import BlockSequencer
+
 
 class StationRecords:
     def __init__(
@@ -21,6 +31,8 @@ class StationRecords:
         sample_rate_hz: float,
         keep_s: float = 120.0,
         wave_delays_s: tuple[float, ...] | None = None,
+        reorder_window_s: float = 0.1,
+        recovery_hold_s: float = 2.0,
     ) -> None:
         if wave_delays_s is not None and len(wave_delays_s) != len(stations):
             raise ValueError(f"{len(wave_delays_s)} wave delays for {len(stations)} stations")
@@ -31,24 +43,93 @@ class StationRecords:
         self.keep = int(keep_s * sample_rate_hz)
         self._index = {sid: i for i, sid in enumerate(self.ids)}
         self._base = [0] * len(stations)  # sample index of the first sample kept
-        self._next = [0] * len(stations)
         self._xyz: list[list[np.ndarray]] = [[] for _ in stations]
+        window = round(reorder_window_s * sample_rate_hz)
+        self._seq = [BlockSequencer(window) for _ in stations]
+        self.hold = round(recovery_hold_s * sample_rate_hz)
+        self._problem = [""] * len(stations)
+        self._problem_until = [0] * len(stations)
 
-    def add(self, station_id: str, first_index: int, x, y, z) -> bool:
-        """Append one block; False if the station is unknown or the block not the next."""
+    @property
+    def _next(self) -> list[int]:
+        return [q.next_index for q in self._seq]
+
+    def add(
+        self,
+        station_id: str,
+        first_index: int,
+        x,
+        y,
+        z,
+        *,
+        sample_rate_hz: float | None = None,
+        quality: int = QUALITY_OK,
+        quality_detail: str = "",
+    ) -> tuple[bool, str]:
+        """Offer one block. Returns (accepted, problem): not accepted when the station is
+        unknown, the block malformed, a duplicate or late; the problem ('' if none) says what
+        was wrong with it (an invalid block is accepted as a gap of its length)."""
         i = self._index.get(station_id)
-        if i is None or first_index != self._next[i]:
-            return False
-        block = np.nan_to_num(np.column_stack([x, y, z]).astype(float), nan=0.0)
+        if i is None:
+            return False, f"unknown station {station_id!r}"
+        x, y, z = (np.asarray(a, dtype=float) for a in (x, y, z))
+        v = check_block(
+            self.fs if sample_rate_hz is None else sample_rate_hz,
+            self.fs,
+            x,
+            y,
+            z,
+            quality,
+            quality_detail,
+        )
+        problem = "" if v.kind == OK else f"block at sample {first_index} {v.kind}: {v.reason}"
+        if problem:
+            self._note(i, first_index + max(v.n_samples, 1), problem)
+        if v.kind == MALFORMED:
+            return False, problem
+        seq = self._seq[i]
+        late = seq.late
+        runs = seq.push(first_index, v.n_samples, np.column_stack([x, y, z]) if v.usable else None)
+        if seq.late > late:
+            return False, problem or f"block at sample {first_index} duplicate or late: dropped"
+        for run in runs:
+            block = run.payload if not run.gap else np.full((run.n, 3), np.nan)
+            if run.gap and run.first != first_index:
+                self._note(i, run.first + run.n, f"{run.n} samples missing from {run.first}")
+            self._append(i, run.first, block)
+        return True, problem
+
+    def end_station(self, station_id: str) -> None:
+        """The station has sent its last block: release what waits in its reorder window."""
+        i = self._index.get(station_id)
+        if i is not None:
+            for run in self._seq[i].flush():
+                self._append(
+                    i, run.first, np.full((run.n, 3), np.nan) if run.gap else run.payload
+                )
+
+    def _note(self, i: int, bad_until: int, problem: str) -> None:
+        self._problem[i] = problem
+        self._problem_until[i] = max(self._problem_until[i], bad_until + self.hold)
+
+    def problems(self) -> dict[str, str]:
+        """Stations whose newest data are not (yet) trusted, with the reason: an invalid,
+        malformed or missing block within the last ``recovery_hold_s`` of its samples."""
+        nxt = self._next
+        return {
+            sid: self._problem[i]
+            for i, sid in enumerate(self.ids)
+            if nxt[i] < self._problem_until[i]
+        }
+
+    def _append(self, i: int, first_index: int, block: np.ndarray) -> None:
         if not self._xyz[i]:
             self._base[i] = first_index
         self._xyz[i].append(block)
-        self._next[i] = first_index + block.shape[0]
-        kept = self._next[i] - self._base[i]
+        kept = self._seq[i].next_index - self._base[i]
         while kept - self._xyz[i][0].shape[0] >= self.keep:
             kept -= self._xyz[i][0].shape[0]
             self._base[i] += self._xyz[i].pop(0).shape[0]
-        return True
 
     def samples(self, i: int) -> np.ndarray:
         return np.concatenate(self._xyz[i]) if self._xyz[i] else np.zeros((0, 3))
@@ -70,7 +151,14 @@ class StationRecords:
                     False,
                     f"{sid} has {a.shape[0] / self.fs:.1f} s of data, {window_s:g} s needed",
                 )
-            peak = float(np.max(np.hypot(a[-n:, 0], a[-n:, 1])))
+            window = a[-n:, :2]
+            if not np.isfinite(window).all():
+                bad = int((~np.isfinite(window[:, 0])).sum())
+                return False, (
+                    f"{sid} has {bad} missing or invalid samples in the last {window_s:g} s: "
+                    "the ground motion cannot be shown to have subsided"
+                )
+            peak = float(np.max(np.hypot(window[:, 0], window[:, 1])))
             if peak >= threshold_mps2:
                 return False, (
                     f"{sid} peak {100 * peak:.1f} gal over the last {window_s:g} s "
@@ -91,7 +179,7 @@ class StationRecords:
         for s, x in enumerate(support_x_m):
             i = int(np.argmin(np.abs(self.chainages - x)))
             if i not in per_station:
-                a = self.samples(i)[:, 1:3]
+                a = np.nan_to_num(self.samples(i)[:, 1:3], nan=0.0)  # the gap rule
                 base, nxt = self._base[i], self._next[i]
                 series = np.zeros((idx.size, 2))
                 if a.shape[0]:
@@ -118,4 +206,4 @@ class StationRecords:
         src = idx - shift
         use = (idx >= self._next[i]) & (src >= self._base[j]) & (src < self._next[j])
         if use.any():
-            series[use] = self.samples(j)[src[use] - self._base[j], 1:3]
+            series[use] = np.nan_to_num(self.samples(j)[src[use] - self._base[j], 1:3], nan=0.0)

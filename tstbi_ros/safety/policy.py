@@ -58,6 +58,14 @@ class FailSafe:
     invalid_response: int
     invalid_train_state: int
     unknown_limit_set: int
+    ground_motion_invalid: int
+    ground_motion_invalid_during_alert: int
+    train_state_timeout_s: float
+    train_state_silent: int
+    train_state_silent_during_alert: int
+    assessment_pending: int
+    assessment_s: float
+    safety_failed: int
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,9 @@ class Health:
     alert_active: bool = False
     train_state_problem: str = ""
     streams_ended: bool = False  # every station has sent its last block
+    ground_motion_problems: tuple[str, ...] = ()  # stations whose newest data are not trusted
+    train_state_seen: bool = False
+    train_state_age_s: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -39,6 +42,59 @@ class AlertSeen:
     station_id: str
     pga_mps2: float
     jma_intensity: float
+    arrival_model_s: float = math.nan  # model time its motion reaches the bridge; NaN unknown
+    received_s: float = -math.inf  # when the decision loop received it (its own clock)
+
+
+def alert_arrival_s(
+    trigger_model_s: float,
+    station_index: int,
+    chainages_m: tuple[float, ...],
+    wave_delays_s: tuple[float, ...] | None,
+    bridge_end_m: float,
+) -> float:
+    """Model time at which the motion that triggered an alert at ``station_index`` reaches
+    the bridge: the trigger time, plus the waves' travel from that station to the first
+    station on the bridge when the scenario knows the delays (early warning from up the line).
+    """
+    if wave_delays_s is None:
+        return trigger_model_s
+    on_bridge = [
+        d for ch, d in zip(chainages_m, wave_delays_s, strict=True) if 0.0 <= ch <= bridge_end_m
+    ]
+    if not on_bridge:
+        return trigger_model_s
+    return trigger_model_s + max(0.0, min(on_bridge) - wave_delays_s[station_index])
+
+
+def assessment_conditions(
+    alerts: list[AlertSeen], model_time_s: float, lookahead_since_s: float, cfg: PolicyConfig
+) -> list[Condition]:
+    """No PROCEED on an unassessed alert. An active alert is assessed once the simulator has
+    integrated its motion at the bridge for ``assessment_s`` of model time, or once a
+    look-ahead search begun after the alert (``lookahead_since_s``: start of the newest
+    completed search, on the clock of ``received_s``) has answered for the forecast. Until
+    then: ``assessment_pending`` (CAUTION by default), with the reason."""
+    fs = cfg.fail_safe
+    for a in alerts:
+        if lookahead_since_s >= a.received_s:
+            continue
+        if math.isfinite(a.arrival_model_s) and model_time_s >= a.arrival_model_s + fs.assessment_s:
+            continue
+        when = (
+            f"its motion reaches the bridge at model time {a.arrival_model_s:.2f} s"
+            if math.isfinite(a.arrival_model_s)
+            else "its arrival at the bridge is unknown"
+        )
+        return [
+            _fixed(
+                fs.assessment_pending,
+                "assessment_pending",
+                f"earthquake alert ({a.trigger} at {a.station_id}): assessment pending - {when}, "
+                f"the model is at {model_time_s:.2f} s, no look-ahead answer yet",
+            )
+        ]
+    return []
 
 
 def _fixed(level: int, cause: str, reason: str) -> Condition:
@@ -98,6 +154,28 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
                 level,
                 "ground_motion_stale",
                 f"no GroundMotion for {h.ground_motion_age_s:.2f} s{during}",
+            )
+        )
+    if h.ground_motion_problems:
+        level = (
+            fs.ground_motion_invalid_during_alert if h.alert_active else fs.ground_motion_invalid
+        )
+        during = " during an earthquake alert" if h.alert_active else ""
+        out.append(
+            _fixed(
+                level,
+                "ground_motion_invalid",
+                f"ground motion not trusted{during}: {'; '.join(h.ground_motion_problems)}",
+            )
+        )
+    if h.train_state_seen and h.train_state_age_s > fs.train_state_timeout_s:
+        level = fs.train_state_silent_during_alert if h.alert_active else fs.train_state_silent
+        during = " during an earthquake alert" if h.alert_active else ""
+        out.append(
+            _fixed(
+                level,
+                "train_state_silent",
+                f"no TrainState for {h.train_state_age_s:.2f} s{during}",
             )
         )
     if h.train_state_problem:
