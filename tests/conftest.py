@@ -16,6 +16,9 @@ from pathlib import Path
 import pytest
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+from tstbi_ros.ros.env import ensure_localhost_discovery  # noqa: E402
+
+ensure_localhost_discovery()  # and the loopback-only Fast DDS profile, for every process
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 _offset = int(_worker[2:]) if _worker[2:].isdigit() else 0
 # 60..99: clear of the demo's domain (17) and of Fast DDS's ephemeral-port range (> ~101).

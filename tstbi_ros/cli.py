@@ -75,6 +75,21 @@ def _cmd_play(ns: argparse.Namespace, extra: list[str]) -> int:
     except BagError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_DATA
+    if reader.truncated:
+        expected = reader.metadata.message_count if reader.metadata else None
+        missing = (
+            f"{expected - reader.message_count} of {expected} messages are missing"
+            if expected and expected > reader.message_count
+            else "how many messages are missing is unknown (no complete metadata)"
+        )
+        print(
+            f"warning: {ns.bag} is truncated: {missing}; `tstbi bag reindex {ns.bag}` "
+            "restores its index",
+            file=sys.stderr,
+        )
+        if not ns.allow_truncated:
+            print("error: not playing a truncated bag (use --allow-truncated)", file=sys.stderr)
+            return EXIT_DATA
     params = {
         "bag": str(ns.bag),
         "rate": float(ns.rate),
@@ -371,6 +386,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--fast", action="store_true", help="as fast as subscribers acknowledge, losing none"
     )
     p.add_argument("--topics", nargs="+")
+    p.add_argument(
+        "--allow-truncated", action="store_true", help="play what a truncated bag still holds"
+    )
     p.set_defaults(func=_cmd_play)
 
     p = sub.add_parser("bag", help="inspect or repair bags")

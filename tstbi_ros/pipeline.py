@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from tstbi_ros.ros.launch_config import LaunchConfig, NodeSpec
 from tstbi_ros.ros.launcher import Launcher
 
 START_M = -5.0
+EXIT_DATA = 3  # as the CLI's: bad input data
 LEVELS = ("PROCEED", "CAUTION", "REDUCE_SPEED", "STOP")
 
 
@@ -173,7 +175,7 @@ def advisory_timeline(bag: Path) -> list[dict]:
     out = []
     with AnyReader([bag]) as reader:
         conns = [c for c in reader.connections if c.topic == "/speed_advisory"]
-        for conn, _, raw in reader.messages(connections=conns):
+        for conn, _, raw in reader.messages(connections=conns) if conns else ():
             m = reader.deserialize(raw, conn.msgtype)
             out.append(
                 {
@@ -196,13 +198,12 @@ def peak_indices(bag: Path) -> dict:
     last = None
     speed = math.nan
     with AnyReader([bag]) as reader:
-        for conn, _, raw in reader.messages(
-            connections=[c for c in reader.connections if c.topic == "/safety_indices"]
-        ):
+        # (rosbags reads every topic when given no connection: each topic only if recorded)
+        indices = [c for c in reader.connections if c.topic == "/safety_indices"]
+        for conn, _, raw in reader.messages(connections=indices) if indices else ():
             last = reader.deserialize(raw, conn.msgtype)
-        for conn, _, raw in reader.messages(
-            connections=[c for c in reader.connections if c.topic == "/train_response"]
-        ):
+        responses = [c for c in reader.connections if c.topic == "/train_response"]
+        for conn, _, raw in reader.messages(connections=responses) if responses else ():
             speed = float(reader.deserialize(raw, conn.msgtype).speed_mps)
     peaks = {}
     if last is not None:
@@ -233,8 +234,15 @@ def run_pipeline(
     from tstbi_ros.groundmotion.scenario import load_scenario
     from tstbi_ros.model.run import default_modal
 
+    from tstbi_ros.datafiles import DataFileError
+    from tstbi_ros.groundmotion.errors import GroundMotionError
+
     scenario = write_scenario(out, record, pga_g, base=scenario_name)
-    crossing = crossing_setup(load_scenario(scenario), speed_kmh)
+    try:  # the record is read here, before any node starts: a bad file is said at once
+        crossing = crossing_setup(load_scenario(scenario), speed_kmh)
+    except (DataFileError, GroundMotionError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_DATA
     seconds = crossing.seconds
     if crossing.approach_length_m and not open_loop:
         # a train that brakes on a long approach crosses later: run until its last axle
@@ -249,7 +257,7 @@ def run_pipeline(
     if crossing.approach_length_m:  # every node needs this basis: built once, before them
         print(f"[pipeline] modal basis with {crossing.approach_length_m:.0f} m of approach")
         default_modal(None, None, crossing.approach_length_m)
-    code = Launcher(
+    launcher = Launcher(
         pipeline_config(
             out,
             scenario,
@@ -260,7 +268,9 @@ def run_pipeline(
             crossing.start_m,
             crossing.approach_length_m,
         )
-    ).run()
+    )
+    code = launcher.run()
+    failure = launcher.failure
     bag = out / "bag"
     if not bag.exists():
         print("[pipeline] no bag was written")
@@ -276,6 +286,8 @@ def run_pipeline(
             "scenario": scenario_name,
             "start_m": crossing.start_m,
             "advisories": timeline,
+            "run_ok": code == 0,
+            "failure": failure,
         }
     )
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -293,4 +305,13 @@ def run_pipeline(
             f"{100 * p['peak'] / p['limit']:.0f} %)"
         )
     print(f"[pipeline] speed at the end: {summary['final_speed_kmh']:.1f} km/h")
+    if failure:
+        last = timeline[-1] if timeline else None
+        print(
+            f"[pipeline] RUN FAILED: node {failure['node']} ({failure['kind']}) "
+            f"{failure['how']} {failure['at_s']:.2f} s after the start; the last advisory "
+            + (f"recorded: {last['level']} - {last['reason']}" if last else "none recorded")
+        )
+    elif code:
+        print(f"[pipeline] RUN FAILED (exit {code})")
     return code

@@ -37,6 +37,7 @@ class BagMetadata:
     compression_format: str = ""
     compression_mode: str = ""
     ros_distro: str = "jazzy"
+    custom_data: dict[str, str] = field(default_factory=dict)
 
     @property
     def message_count(self) -> int:
@@ -76,7 +77,7 @@ class BagMetadata:
                     }
                     for p in self.relative_file_paths
                 ],
-                "custom_data": {},
+                "custom_data": dict(self.custom_data),
                 "ros_distro": self.ros_distro,
             }
         }
@@ -93,6 +94,8 @@ def read_metadata(bag_dir: Path) -> BagMetadata:
     path = bag_dir / METADATA_FILE
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise BagError(f"{path}: not a text file (byte {exc.start} is not UTF-8)") from None
     except yaml.YAMLError as exc:
         raise BagError(f"{path}: not valid YAML: {exc}") from None
     try:
@@ -137,4 +140,7 @@ def read_metadata(bag_dir: Path) -> BagMetadata:
         compression_format=str(info.get("compression_format", "")),
         compression_mode=str(info.get("compression_mode", "")),
         ros_distro=str(info.get("ros_distro", "")),
+        custom_data={str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+        if isinstance(info.get("custom_data"), dict)
+        else {},
     )

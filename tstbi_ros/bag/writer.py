@@ -77,6 +77,7 @@ class BagWriter:
         self._start_ns: int | None = None
         self._end_ns = 0
         self._sequence = 0
+        self.custom_data: dict[str, str] = {}  # into metadata.yaml's custom_data
         self.closed = False
 
     def __enter__(self) -> Self:
@@ -155,6 +156,7 @@ class BagWriter:
             topics=[t.record for t in self._topics.values()],
             compression_format="",
             compression_mode="",  # compression is inside the MCAP chunks
+            custom_data=dict(self.custom_data),
         )
 
     def close(self) -> None:

@@ -4,6 +4,8 @@
    the publisher's header stamp to the subscriber callback: p50 / p99 / max.
 2. Recorder throughput: 4 topics at increasing aggregate rates into ``tstbi record``;
    recorded / published counts and the recorder's CPU time per 1,000 messages.
+3. Recorder burst: 5000 reliable GroundMotion messages published back to back (publisher
+   history 1000 and 5000); sent / recorded, and what the recorder says it lost.
 Discovery stays on the loopback; each run uses its own ROS domain.
 """
 
@@ -130,6 +132,49 @@ def recorder_throughput(tmp: Path, aggregate_hz: float, seconds: float) -> dict:
     }
 
 
+def recorder_burst(tmp: Path, count: int = 5000, depth: int = 1000) -> dict:
+    """``count`` reliable messages as fast as the publisher can, into ``tstbi record``."""
+    bag = tmp / f"burst_{depth}"
+    log = tmp / f"burst_{depth}.log"
+    rec = _start(["record", "-o", str(bag)], log)
+    _wait_for(log, "recording")
+    src = _start(
+        [
+            "node",
+            "probe_source",
+            "--ros-args",
+            "-p",
+            "topics:=[/bench/burst]",
+            "-p",
+            "rate_hz:=1000000.0",
+            "-p",
+            f"count:={count}",
+            "-p",
+            f"depth:={depth}",
+            "-p",
+            "samples_per_block:=10",
+        ],
+        tmp / f"burst_src_{depth}.log",
+    )
+    t0 = time.monotonic()
+    src.wait(120)
+    elapsed = time.monotonic() - t0
+    time.sleep(0.5)
+    rec.send_signal(signal.SIGINT)
+    rec.wait(60)
+    reader = BagReader(bag)
+    from tstbi_ros.bag.metadata import read_metadata
+
+    custom = read_metadata(bag).custom_data
+    return {
+        "publisher_depth": depth,
+        "sent": count,
+        "recorded": reader.message_count,
+        "recorder_says_lost": int(custom.get("tstbi.lost./bench/burst", 0)),
+        "publish_wall_s": elapsed,
+    }
+
+
 def run_transport_bench(as_json: bool = False, seconds: float | None = None) -> int:
     seconds = seconds or 10.0
     ensure_localhost_discovery()
@@ -142,6 +187,7 @@ def run_transport_bench(as_json: bool = False, seconds: float | None = None) -> 
         result["recorder"] = [
             recorder_throughput(tmp, hz, min(seconds, 5.0)) for hz in (2000.0, 4000.0, 8000.0)
         ]
+        result["burst"] = [recorder_burst(tmp, 5000, depth) for depth in (1000, 5000)]
     if as_json:
         print(json.dumps(result, indent=2))
         return 0
@@ -156,5 +202,11 @@ def run_transport_bench(as_json: bool = False, seconds: float | None = None) -> 
             f"recorder at {r['aggregate_hz']:.0f} msg/s asked ({r['achieved_hz']:.0f} achieved):"
             f" recorded {r['recorded']}/{r['published']} (lost {r['lost']}), "
             f"CPU {r['cpu_s_per_1000_msgs']:.3f} s per 1000 msgs (recorder + source)"
+        )
+    for b in result["burst"]:
+        print(
+            f"recorder burst, publisher history {b['publisher_depth']}: sent {b['sent']}, "
+            f"recorded {b['recorded']} (the recorder reports {b['recorder_says_lost']} lost), "
+            f"published in {b['publish_wall_s']:.2f} s"
         )
     return 0

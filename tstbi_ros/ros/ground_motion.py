@@ -76,7 +76,6 @@ def _stamp(msg_time, t_s: float) -> None:
 class GroundMotionNode(StreamWorker, Node):
     """Publishes the scenario once; ``finished`` is set at the end of the stream."""
 
-    DDS_PROFILE = "quick_acks_fastdds.xml"  # 10 ms heartbeats: quick acknowledgement waits
 
     def __init__(self, node_name: str = "ground_motion", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

@@ -3,9 +3,14 @@
 Multi-process: each node runs as ``python -m tstbi_ros node KIND --ros-args ...`` in its own
 process group; its output is forwarded line by line with a ``[name]`` prefix. SIGINT or SIGTERM
 to the launcher stops every node (SIGINT, then SIGTERM, then SIGKILL after the stop timeout).
-A node that fails (non-zero exit, killed) stops the others and the launcher exits 1 naming it;
-a node that finishes cleanly ends the launch only if it is ``required``; when every node has
-finished cleanly the launcher exits 0. Children get SIGTERM if the launcher itself dies.
+A node that fails (non-zero exit, killed) ends the launch and the launcher exits 1 naming it,
+after the fail-safe path has run: the safety node and the recorders stay up until the safety
+node has published its advisory for the loss (its next ``ADVISORY`` line, at most
+``FAILSAFE_WAIT_S``) and the recorders have had ``RECORD_GRACE_S`` to store it; then the rest
+is stopped, within 3 s of the death. A dead recorder's bag is reindexed. ``failure`` says
+which node, how and when. A node that finishes cleanly ends the launch only if it is
+``required``; when every node has finished cleanly the launcher exits 0. Children get SIGTERM
+if the launcher itself dies.
 """
 
 from __future__ import annotations
@@ -19,11 +24,13 @@ import threading
 import time
 from dataclasses import dataclass
 
-from tstbi_ros.ros.env import DISCOVERY_VAR
+from tstbi_ros.ros.env import DISCOVERY_VAR, PROFILES_VAR, dds_profile
 from tstbi_ros.ros.launch_config import LaunchConfig, NodeSpec
 
 EXIT_OK = 0
 EXIT_NODE_FAILED = 1
+FAILSAFE_WAIT_S = 1.2  # the safety node's silence rules fire after 0.5 s (+ its 50 ms watchdog)
+RECORD_GRACE_S = 0.3  # for the recorders to receive and store that advisory
 
 
 def ros_arguments(spec: NodeSpec) -> list[str]:
@@ -42,6 +49,12 @@ def ros_arguments(spec: NodeSpec) -> list[str]:
 def child_environment(config: LaunchConfig) -> dict[str, str]:
     env = dict(os.environ)
     env[DISCOVERY_VAR] = config.discovery_range
+    ours = {dds_profile("loopback_fastdds.xml"), dds_profile("quick_acks_fastdds.xml")}
+    if env.get(PROFILES_VAR, "") in ours | {""}:  # a profile the user named is kept
+        loopback = config.discovery_range == "LOCALHOST"
+        env[PROFILES_VAR] = dds_profile(
+            "loopback_fastdds.xml" if loopback else "quick_acks_fastdds.xml"
+        )
     if config.domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(config.domain_id)
     env["PYTHONUNBUFFERED"] = "1"
@@ -93,14 +106,20 @@ class Launcher:
         self._lock = threading.Lock()
         self._stop_requested = threading.Event()
         self.children: list[_Child] = []
+        self.failure: dict | None = None  # the node whose failure ended the launch
+        self.stop_times: dict[str, float] = {}  # node -> seconds from its stop signal to exit
+        self._t0 = time.monotonic()
+        self._advisory_at = -1.0  # monotonic time of the safety node's latest ADVISORY line
 
     def _print(self, text: str) -> None:
         with self._lock:
             self.out.write(text + "\n")
             self.out.flush()
 
-    def _forward(self, name: str, stream) -> None:
+    def _forward(self, name: str, stream, kind: str = "") -> None:
         for line in iter(stream.readline, ""):
+            if kind == "safety" and "ADVISORY #" in line:
+                self._advisory_at = time.monotonic()
             self._print(f"[{name}] {line.rstrip()}")
         stream.close()
 
@@ -117,7 +136,7 @@ class Launcher:
             preexec_fn=_die_with_parent,  # noqa: PLW1509 (one prctl call, no import or lock)
         )
         forwarder = threading.Thread(
-            target=self._forward, args=(spec.name, process.stdout), daemon=True
+            target=self._forward, args=(spec.name, process.stdout, spec.kind), daemon=True
         )
         forwarder.start()
         self._print(f"[launch] started {spec.name} ({spec.kind}), pid {process.pid}")
@@ -135,6 +154,11 @@ class Launcher:
         self._stop(last)
         for child in self.children:
             child.forwarder.join(timeout=2.0)
+        if self.stop_times:
+            self._print(
+                "[launch] exit after the stop signal: "
+                + ", ".join(f"{n} {t:.2f} s" for n, t in self.stop_times.items())
+            )
 
     def _stop(self, children: list[_Child]) -> None:
         running = [c for c in children if c.process.poll() is None]
@@ -152,16 +176,62 @@ class Launcher:
                     except ProcessLookupError:
                         pass
             deadline = time.monotonic() + wait_s
+            t_sig = time.monotonic()
             while time.monotonic() < deadline and any(c.process.poll() is None for c in running):
                 time.sleep(0.02)
+                for c in running:
+                    if c.process.poll() is not None and c.spec.name not in self.stop_times:
+                        self.stop_times[c.spec.name] = time.monotonic() - t_sig
             running = [c for c in running if c.process.poll() is None]
             if not running:
                 break
+
+    def _fail_safe_wait(self, dead: _Child) -> None:
+        """Keep the safety node and the recorders up until the safety node has said what the
+        loss of ``dead`` means (its next advisory), and the recorders have stored it."""
+        died = time.monotonic()
+        safety = [c for c in self.children if c.spec.kind == "safety" and c is not dead]
+        if not safety or any(c.process.poll() is not None for c in safety):
+            return
+        deadline = died + FAILSAFE_WAIT_S
+        while time.monotonic() < deadline and self._advisory_at < died:
+            time.sleep(0.01)
+        if self._advisory_at >= died:
+            self._print(
+                f"[launch] the safety node published its advisory "
+                f"{self._advisory_at - died:.2f} s after the loss of {dead.spec.name}"
+            )
+        else:
+            self._print(
+                f"[launch] no new advisory within {FAILSAFE_WAIT_S:g} s of the loss of "
+                f"{dead.spec.name} (the advisory in force stands)"
+            )
+        time.sleep(RECORD_GRACE_S)
+
+    def _reindex_dead_recorders(self) -> None:
+        for c in self.children:
+            if c.spec.kind != "recorder" or c.process.returncode in (0, None):
+                continue
+            output = c.spec.parameters.get("output", "")
+            try:
+                from tstbi_ros.bag.reindex import reindex
+
+                reader = reindex(output)
+                self._print(
+                    f"[launch] recorder {c.spec.name} died: bag {output} reindexed "
+                    f"({reader.message_count} messages)"
+                )
+            except Exception as exc:  # noqa: BLE001 - said with the command that would do it
+                self._print(
+                    f"[launch] recorder {c.spec.name} died and its bag could not be "
+                    f"reindexed here ({exc}); run: tstbi bag reindex {output}"
+                )
 
     def run(self) -> int:
         previous = {
             s: signal.signal(s, self.request_stop) for s in (signal.SIGINT, signal.SIGTERM)
         }
+        self._t0 = time.monotonic()
         try:
             env = child_environment(self.config)
             for spec in self.config.nodes:
@@ -177,7 +247,22 @@ class Launcher:
                     self._print("[launch] every node finished")
                     return EXIT_OK
                 self._stop_requested.wait(0.05)
+            if ended is not None and ended.process.returncode != 0:
+                when = time.monotonic() - self._t0
+                self.failure = {
+                    "node": ended.spec.name,
+                    "kind": ended.spec.kind,
+                    "how": _describe(ended.process.returncode),
+                    "at_s": round(when, 3),
+                }
+                self._print(
+                    f"[launch] node {ended.spec.name} {_describe(ended.process.returncode)} "
+                    f"at {when:.2f} s after the start"
+                )
+                if ended.spec.kind != "recorder":
+                    self._fail_safe_wait(ended)
             self._stop_all()
+            self._reindex_dead_recorders()
             if ended is None:
                 failed = [
                     c
@@ -186,13 +271,23 @@ class Launcher:
                 ]
                 for c in failed:
                     self._print(f"[launch] node {c.spec.name} {_describe(c.process.returncode)}")
+                if failed and self.failure is None:
+                    self.failure = {
+                        "node": failed[0].spec.name,
+                        "kind": failed[0].spec.kind,
+                        "how": _describe(failed[0].process.returncode),
+                        "at_s": round(time.monotonic() - self._t0, 3),
+                    }
                 self._print("[launch] stopped on request")
                 return EXIT_NODE_FAILED if failed else EXIT_OK
             code = ended.process.returncode
             if code == 0:
                 self._print(f"[launch] required node {ended.spec.name} finished; stopped the rest")
                 return EXIT_OK
-            self._print(f"[launch] node {ended.spec.name} {_describe(code)}; stopped the rest")
+            self._print(
+                f"[launch] node {ended.spec.name} {_describe(code)}; stopped the rest "
+                f"{time.monotonic() - self._t0 - self.failure['at_s']:.2f} s after its death"
+            )
             return EXIT_NODE_FAILED
         finally:
             for sig, handler in previous.items():

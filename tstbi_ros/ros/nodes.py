@@ -163,12 +163,6 @@ def run_node(kind: str, argv: list[str]) -> int:
     except KeyError as exc:
         _log_error(str(exc.args[0]))
         return EXIT_USAGE
-    profile = getattr(cls, "DDS_PROFILE", None)
-    if profile and "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ:
-        # Fast DDS reads its default profile at participant creation: set it before init.
-        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(
-            importlib.resources.files("tstbi_ros") / "data" / "dds" / profile
-        )
     priority = getattr(cls, "REALTIME_PRIORITY", None)
     got = raise_priority(kind, priority) if priority else ""
     import rclpy

@@ -28,6 +28,7 @@ class Param:
     default: Any
     description: str
     check: Callable[[Any], str | None] | None = None  # returns an error text, or None
+    hint: Callable[[], str] | None = None  # what a valid value looks like, said with an error
 
 
 def _expected(default: Any) -> str:
@@ -47,8 +48,10 @@ def _expected(default: Any) -> str:
 def _coerce(node: Node, spec: Param, value: Any) -> Any:
     kind = _expected(spec.default)
     article = "an" if kind[0] in "aeiou" else "a"
+    hint = f" ({spec.hint()})" if spec.hint else ""
     bad = ParameterError(
         f"node {node.get_name()}: parameter {spec.name!r} = {value!r} is not {article} {kind}"
+        f"{hint}"
     )
     if value is None:
         return spec.default
@@ -72,7 +75,7 @@ def _coerce(node: Node, spec: Param, value: Any) -> Any:
     elif kind == "string array":
         if isinstance(value, str):
             value = [value] if value else []
-        if not all(isinstance(v, str) for v in value):
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
             raise bad
         value = list(value)
     return value
@@ -94,7 +97,37 @@ def declare_parameters(node: Node, specs: list[Param]) -> dict[str, Any]:
                     f"node {node.get_name()}: parameter {spec.name!r} = {value!r}: {problem}"
                 )
         values[spec.name] = value
+    known = {spec.name for spec in specs} | {"use_sim_time"}
+    unknown = sorted(set(getattr(node, "_parameter_overrides", {})) - known)
+    if unknown:  # a typo must not run at the default
+        raise ParameterError(
+            f"node {node.get_name()}: unknown parameter {unknown[0]!r}; its parameters are "
+            f"{', '.join(sorted(known - {'use_sim_time'}))}"
+        )
     return values
+
+
+def car_kinds() -> str:
+    from tstbi_ros.model.vehicle import load_consist
+
+    return "car kinds: " + ", ".join(sorted(load_consist()[1]))
+
+
+def known_car_kinds(value: list[str]) -> str | None:
+    from tstbi_ros.model.vehicle import load_consist
+
+    kinds = load_consist()[1]
+    unknown = [v for v in value if v not in kinds]
+    return f"unknown car kind {unknown[0]!r}; {car_kinds()}" if unknown else None
+
+
+CARS = Param(
+    "cars",
+    [],
+    "car kinds front to back; empty: the seed 000 consist",
+    known_car_kinds,
+    car_kinds,
+)
 
 
 def positive(value: float) -> str | None:

@@ -59,7 +59,6 @@ class PlayerNode(StreamWorker, Node):
 
     # Reliable writers heartbeat every 10 ms (Fast DDS default 3 s): an acknowledgement wait
     # then ends as soon as the readers hold the batch, not at the next 3 s heartbeat.
-    DDS_PROFILE = "quick_acks_fastdds.xml"
 
     def __init__(self, node_name: str = "player", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

@@ -49,6 +49,9 @@ SOURCE_PARAMS = [
     Param(
         "wait_timeout_s", 10.0, "give up waiting for subscribers after this long (s)", non_negative
     ),
+    Param(
+        "depth", 1000, "publisher history depth", lambda v: None if v >= 1 else "must be >= 1"
+    ),
 ]
 
 SINK_PARAMS = [
@@ -79,7 +82,8 @@ class ProbeSourceNode(StreamWorker, Node):
         super().__init__(node_name, **kwargs)
         self.params = declare_parameters(self, SOURCE_PARAMS)
         self.pubs = [
-            self.create_publisher(GroundMotion, t, reliable(1000)) for t in self.params["topics"]
+            self.create_publisher(GroundMotion, t, reliable(self.params["depth"]))
+            for t in self.params["topics"]
         ]
         self.published = 0
         self.start_stream("probe_source")

@@ -4,6 +4,14 @@ Like ``ros2 bag record``: topics are discovered from the graph every ``discovery
 (so topics that appear later are picked up, their type read from the graph), each subscription
 matches its publishers' QoS, and messages are stored exactly as they arrived. The chunk in
 progress is closed every ``flush_period_s``, so a crash loses at most that much.
+
+Nothing it could have kept is lost, and nothing silently: a subscription to reliable
+publishers keeps all samples (KEEP_ALL: a reliable writer waits for it rather than the
+reader overwriting what it has not yet taken), each callback takes everything queued on its
+topic at once (no executor round trip per message), and what DDS still reports lost (a
+best-effort topic, a publisher's own short history overwritten before delivery) is counted
+per topic, logged at WARN and written into the bag's ``metadata.yaml`` under ``custom_data``
+(``tstbi.lost./topic``).
 """
 
 from __future__ import annotations
@@ -12,8 +20,9 @@ import sys
 import time
 from pathlib import Path
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tstbi_ros.bag.msgdef import message_definition
 from tstbi_ros.bag.writer import BagWriter
@@ -39,7 +48,8 @@ PARAMS = [
     Param(
         "queue_depth",
         2000,
-        "subscription history depth per topic (messages)",
+        "subscription history depth per topic for best-effort publishers (messages); reliable "
+        "ones are recorded with KEEP_ALL",
         lambda v: None if v >= 1 else "must be >= 1",
     ),
 ]
@@ -59,6 +69,7 @@ class RecorderNode(Node):
         )
         self._recorded: dict[str, object] = {}
         self.received = 0
+        self.lost: dict[str, int] = {}
         self._discover()
         self.create_timer(self.params["discovery_period_s"], self._discover)
         self.create_timer(self.params["flush_period_s"], self.writer.flush)
@@ -102,22 +113,52 @@ class RecorderNode(Node):
             profile: QoSProfile = rqos.matching_subscription_qos(
                 publishers, self.params["queue_depth"]
             )
+            if profile.reliability == ReliabilityPolicy.RELIABLE:
+                profile.history = HistoryPolicy.KEEP_ALL
             offered = [rqos.to_dict(p.qos_profile) for p in publishers]
             self.writer.add_topic(topic, msgdef, offered)
             self._recorded[topic] = self.create_subscription(
-                cls, topic, self._callback_for(topic), profile, raw=True
+                cls,
+                topic,
+                self._callback_for(topic),
+                profile,
+                raw=True,
+                event_callbacks=SubscriptionEventCallbacks(
+                    message_lost=self._on_lost_for(topic)
+                ),
             )
             self.get_logger().info(f"subscribed {topic} [{type_name}]")
 
-    def _callback_for(self, topic: str):
-        write = self.writer.write
+    def _on_lost_for(self, topic: str):
+        def on_lost(info) -> None:
+            self.lost[topic] = int(info.total_count)
+            self.writer.custom_data[f"tstbi.lost.{topic}"] = str(self.lost[topic])
+            self.get_logger().warning(
+                f"{topic}: {info.total_count_change} messages lost before they reached the "
+                f"recorder ({info.total_count} in all)"
+            )
 
+        return on_lost
+
+    def _store(self, topic: str, data, info) -> None:
+        received = info.get("received_timestamp") if isinstance(info, dict) else None
+        source = info.get("source_timestamp") if isinstance(info, dict) else None
+        log_time = int(received) if received else time.time_ns()
+        self.writer.write(topic, bytes(data), log_time, int(source) if source else log_time)
+        self.received += 1
+
+    def _callback_for(self, topic: str):
         def on_message(data: bytes, info) -> None:
-            received = info.get("received_timestamp") if isinstance(info, dict) else None
-            source = info.get("source_timestamp") if isinstance(info, dict) else None
-            log_time = int(received) if received else time.time_ns()
-            write(topic, bytes(data), log_time, int(source) if source else log_time)
-            self.received += 1
+            self._store(topic, data, info)
+            sub = self._recorded.get(topic)
+            if sub is None:
+                return
+            for _ in range(10_000):  # take the rest of the queue now (bounded: timers run)
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                self._store(topic, got[0], got[1])
 
         return on_message
 
@@ -130,13 +171,12 @@ class RecorderNode(Node):
         for topic, sub in self._recorded.items():
             if sub is None:
                 continue
-            write = self._callback_for(topic)
             while time.monotonic() < deadline:
                 with sub.handle:
                     got = sub.handle.take_message(sub.msg_type, sub.raw)
                 if got is None:
                     break
-                write(got[0], got[1])
+                self._store(topic, got[0], got[1])
                 taken += 1
         return taken
 
@@ -145,6 +185,8 @@ class RecorderNode(Node):
             self.drain()
         self.writer.close()
         text = f"bag closed: {self.writer.path} ({self.received} messages)"
+        if self.lost:
+            text += "; LOST " + ", ".join(f"{t}: {n}" for t, n in sorted(self.lost.items()))
         if self.context.ok():
             self.get_logger().info(text)
         else:  # after shutdown rosout is gone; the log line still belongs on the console

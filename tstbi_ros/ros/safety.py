@@ -44,7 +44,7 @@ from tstbi_ros.control.train_state import train_state_problem
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.ground_motion import ALERT_QOS
-from tstbi_ros.ros.params import Param, declare_parameters
+from tstbi_ros.ros.params import CARS, Param, declare_parameters
 from tstbi_ros.ros.qos import ADVISORY_QOS
 from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
@@ -72,7 +72,7 @@ PARAMS = [
     Param("limits_file", "", "limit-set TOML; empty: the packaged limits.toml"),
     Param("policy_file", "", "advisory policy TOML; empty: the packaged policy.toml"),
     Param("scenario", "", "ground-motion scenario TOML (stations); empty: the default"),
-    Param("cars", [], "car kinds front to back; empty: the seed 000 consist"),
+    CARS,
     Param("irregularity", "low", "track irregularity of the look-ahead model: low, high, none"),
     Param("irregularity_seed", 1, "seed of the irregularity sample (as the simulator's)"),
     Param("start_m", -5.0, "the simulator's start chainage (the irregularity sample's origin)"),
@@ -118,7 +118,6 @@ POSITION_TOLERANCE_M = 5.0  # a TrainState further than this from its own kinema
 
 class SafetyNode(Node):
     REALTIME_PRIORITY = 10  # below the simulator it waits for; its look-ahead runs SCHED_IDLE
-    DDS_PROFILE = "quick_acks_fastdds.xml"  # its last samples are acknowledged before it exits
 
     def __init__(self, node_name: str = "safety", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

@@ -30,7 +30,7 @@ from tstbi_ros.model.run import default_modal
 from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.faults import InputFaults, guarded
-from tstbi_ros.ros.params import Param, declare_parameters, positive
+from tstbi_ros.ros.params import CARS, Param, declare_parameters, positive
 
 PARAMS = [
     Param("scenario", "", "ground-motion scenario TOML giving the stations; empty: default"),
@@ -38,7 +38,7 @@ PARAMS = [
     Param("train_state_topic", "/train_state", "TrainState topic"),
     Param("response_topic", "/train_response", "TrainResponse topic"),
     Param("train_id", "T1", "train id"),
-    Param("cars", [], "car kinds front to back; empty: the seed 000 consist"),
+    CARS,
     Param("start_m", -5.0, "leading-axle chainage at model time 0 (m)"),
     Param(
         "approach_length_m",
@@ -76,7 +76,6 @@ RELIABLE_DEEP = QoSProfile(
 
 class SimulatorNode(Node):
     REALTIME_PRIORITY = 20  # see nodes.raise_priority: the model keeps pace with the samples
-    DDS_PROFILE = "quick_acks_fastdds.xml"  # its last responses are acknowledged before it exits
 
     def __init__(self, node_name: str = "simulator", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

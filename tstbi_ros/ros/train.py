@@ -39,7 +39,6 @@ PARAMS = [
 
 
 class TrainNode(Node):
-    DDS_PROFILE = "quick_acks_fastdds.xml"  # its last TrainState is acknowledged before it exits
 
     def __init__(self, node_name: str = "train", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

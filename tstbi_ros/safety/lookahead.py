@@ -369,6 +369,9 @@ class LookaheadProcess:
             self._conn.send(None)
         except OSError:
             pass
-        self._proc.join(timeout=2.0)
+        self._proc.join(timeout=0.2)  # idle: it ends at once; busy in a search: not waited for
+        if self._proc.is_alive():
+            self._proc.terminate()  # (it holds nothing to save: the node must exit within 1 s)
+            self._proc.join(timeout=0.2)
         if self._proc.is_alive():
             self._proc.kill()

@@ -1,5 +1,7 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Fast DDS profile of the nodes that wait for acknowledgements: reliable writers send
+<!-- Fast DDS profile for a deployment beyond the loopback (discovery range SUBNET or
+     SYSTEM_DEFAULT; with LOCALHOST, loopback_fastdds.xml holds this and the loopback-only
+     transports). Reliable writers send
      heartbeats every 10 ms instead of the default 3 s, so a wait ends as soon as the readers
      have the samples (the player in fast mode between batches, the ground motion, and every
      publishing node as it exits: its last samples reach the recorder before it goes).

@@ -1,0 +1,269 @@
+"""The fault suite: each fault fed to real processes, and what came out asserted - no PROCEED
+on invalid data or an unassessed alert, STOP latched where stated, nodes that survive bad
+messages, a dying node under the launcher ending in the fail-safe advisory (recorded), the
+train braking when the safety node is gone, stations that recover, a recorder that keeps a
+burst, loopback-only sockets, prompt exits on SIGTERM, and clear errors with their codes."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import subprocess
+import time
+
+import pytest
+from conftest import read_messages, tstbi, wait_for_text
+from test_safety_node import Feeder, safety
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture
+def feeder():
+    f = Feeder("fault_test_feeder")
+    yield f
+    f.close()
+
+
+def _alert(feeder, station="GM00"):
+    from tstbi_msgs.msg import EarthquakeAlert
+
+    from tstbi_ros.ros.ground_motion import ALERT_QOS
+
+    pub = feeder.node.create_publisher(EarthquakeAlert, "/earthquake_alert", ALERT_QOS)
+    end = time.monotonic() + 10
+    while pub.get_subscription_count() < 1 and time.monotonic() < end:
+        feeder.spin(0.05)
+    a = EarthquakeAlert()
+    a.station_id, a.trigger, a.pga_mps2, a.jma_intensity = station, 1, 0.8, 4.5
+    t = feeder.k / 200.0
+    a.trigger_time.sec, a.trigger_time.nanosec = int(t), round((t % 1) * 1e9)
+    pub.publish(a)
+    return pub
+
+
+def _call(feeder, client, req):
+    fut = client.call_async(req)
+    end = time.monotonic() + 10
+    while not fut.done() and time.monotonic() < end:
+        feeder.spin(0.02)
+    return fut.result()
+
+
+def test_alert_unassessed_then_nan_blocks_stop_latched_never_proceed(spawn, feeder):
+    from tstbi_msgs.srv import AcknowledgeStop, GetAdvisory
+
+    safety(spawn)
+    feeder.wait_matched()
+    feeder.step(900)
+    go = feeder.wait_for(lambda a: a.level == 0)
+    keep = _alert(feeder)  # an alert: PROCEED no longer holds until the model has assessed it
+    pending = feeder.wait_for(lambda a: a.sequence > go.sequence)
+    assert pending.level == 1 and "assessment_pending" in pending.causes, pending.reason
+    feeder.step(300)  # 1.5 s of the alerting motion integrated at the bridge: assessed
+    feeder.step(700)
+    again = feeder.wait_for(lambda a: a.level == 0 and a.sequence > pending.sequence)
+    # NaN samples marked QUALITY_OK during the alert: STOP, latched, whatever the flag says
+    for sid, ch in (("GM00", 0.0),):
+        m = feeder.GroundMotion()
+        m.station_id, m.chainage_m, m.sample_rate_hz = sid, ch, 200.0
+        m.first_sample_index = feeder.k
+        m.accel_x, m.accel_y, m.accel_z = [math.nan], [math.nan], [math.nan]
+        feeder.gm.publish(m)
+    feeder.k += 1
+    feeder.step(40)
+    stop = feeder.wait_for(lambda a: a.level == 3 and a.sequence > again.sequence)
+    assert stop.latched and "ground_motion_invalid" in stop.causes
+    assert "non-finite" in stop.reason and "GM00" in stop.reason
+    ack = feeder.node.create_client(AcknowledgeStop, "/safety/acknowledge_stop")
+    assert ack.wait_for_service(timeout_sec=10)
+    refused = _call(feeder, ack, AcknowledgeStop.Request(operator_id="d", sequence=stop.sequence))
+    assert not refused.accepted and "missing or invalid samples" in refused.message
+    feeder.step(400)
+    assert all(a.level != 0 for a in feeder.advisories if a.sequence > again.sequence)
+    get = feeder.node.create_client(GetAdvisory, "/safety/get_advisory")
+    assert get.wait_for_service(timeout_sec=10)
+    other = _call(feeder, get, GetAdvisory.Request(train_id="T9"))
+    assert not other.valid and "'T9' is not served" in other.message
+    del keep
+
+
+def test_malformed_messages_are_counted_and_never_kill_the_nodes(spawn, feeder):
+    from tstbi_msgs.msg import EarthquakeAlert
+
+    proc = safety(spawn)
+    sim = spawn(
+        "node", "simulator", "--ros-args", "-p", "cars:=[\"trailer\"]", "-p",
+        "response_topic:=/sim_response",
+    )
+    wait_for_text(sim, "responses every", timeout=120)
+    feeder.wait_matched()
+    feeder.step(900)
+    go = feeder.wait_for(lambda a: a.level == 0)
+    bad = [
+        ([1.0, 2.0], [1.0], [1.0], 200.0),  # lengths differ
+        ([], [], [], 200.0),  # empty
+        ([0.0], [0.0], [0.0], -200.0),  # negative rate
+        ([0.0], [math.inf], [0.0], 200.0),  # inf
+        ([0.0], [99.0], [0.0], 200.0),  # beyond the physical bound
+    ]
+    for x, y, z, rate in bad:
+        m = feeder.GroundMotion()
+        m.station_id, m.chainage_m, m.sample_rate_hz = "GM08", 256.0, rate
+        m.first_sample_index = feeder.k
+        m.accel_x, m.accel_y, m.accel_z = x, y, z
+        feeder.gm.publish(m)
+    r = feeder.TrainResponse()  # wrong lengths
+    r.header.stamp = feeder.node.get_clock().now().to_msg()
+    r.train_id, r.model_time_s, r.n_cars = "T1", 1e6, 1
+    r.wheel_vertical_force_n = [1.0, 2.0]
+    feeder.resp.publish(r)
+    s = feeder.TrainState()
+    s.header.stamp = feeder.node.get_clock().now().to_msg()
+    s.train_id, s.chainage_m, s.speed_mps = "T1", 10.0, 1e5
+    feeder.state.publish(s)
+    a = EarthquakeAlert()
+    a.station_id, a.trigger, a.pga_mps2 = "GM00", 7, math.nan
+    from tstbi_ros.ros.ground_motion import ALERT_QOS
+
+    pub = feeder.node.create_publisher(EarthquakeAlert, "/earthquake_alert", ALERT_QOS)
+    end = time.monotonic() + 5
+    while pub.get_subscription_count() < 1 and time.monotonic() < end:
+        feeder.spin(0.05)
+    pub.publish(a)
+    feeder.step(100)
+    after = [x for x in feeder.advisories if x.sequence > go.sequence]
+    assert after and all(x.level != 0 for x in after)
+    assert any(x.level == 3 for x in after)  # the malformed TrainResponse: STOP
+    assert proc.p.poll() is None and sim.p.poll() is None  # both alive
+    log = proc.output()
+    assert "bad message #1 on /ground_motion from GM08" in log
+    assert "bad message #1 on /train_state from T1" in log and "above the consist" in log
+    assert "bad message #1 on /earthquake_alert from GM00" in log
+    slog = sim.output()
+    assert "bad message #1 on /ground_motion from GM08" in slog
+    assert "bad message #1 on /train_state from T1" in slog
+
+
+def test_simulator_death_under_the_pipeline_ends_fail_safe_recorded(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [*__import__("conftest").TSTBI, "pipeline", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=__import__("conftest").REPO,
+    )
+    lines, pid, killed_at, ended = [], None, None, None
+    for line in proc.stdout:
+        lines.append(line)
+        m = re.search(r"started simulator \(simulator\), pid (\d+)", line)
+        if m:
+            pid = int(m.group(1))
+        if pid and killed_at is None and "EARTHQUAKE ALERT" in line:
+            time.sleep(0.5)
+            killed_at = time.monotonic()
+            subprocess.run(["kill", "-9", str(pid)], check=False)
+        if "[launch] node simulator was killed by SIGKILL; stopped the rest" in line:
+            ended = time.monotonic()
+    code = proc.wait(120)
+    log = "".join(lines)
+    assert code == 1, log[-3000:]
+    assert killed_at is not None and ended is not None, log[-3000:]
+    assert ended - killed_at < 3.0, log[-3000:]
+    took = float(re.search(r"stopped the rest (\S+) s after its death", log).group(1))
+    assert took < 3.0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["run_ok"] is False and summary["failure"]["node"] == "simulator"
+    assert "RUN FAILED: node simulator" in log
+    adv = read_messages(out / "bag", "/speed_advisory")
+    assert adv[-1].level == 3 and adv[-1].latched, [(a.level, a.reason) for a in adv]
+    assert any("no TrainResponse for" in a.reason for a in adv), [a.reason for a in adv]
+
+
+def test_train_brakes_when_the_safety_node_is_killed(spawn, feeder):
+    proc = safety(spawn)
+    train = spawn("node", "train")
+    wait_for_text(train, "braking", timeout=60)
+    feeder.wait_matched()
+    states = []
+    feeder.node.create_subscription(feeder.TrainState, "/train_state", states.append, 100)
+    feeder.step(400)
+    proc.kill()  # SIGKILL: no goodbye, only the liveliness lease (1 s) tells
+    lost = time.monotonic()
+    while "advisory publisher is lost" not in train.output() and time.monotonic() - lost < 5:
+        feeder.step(20)
+    assert "advisory publisher is lost (liveliness): STOP" in train.output()
+    assert time.monotonic() - lost < 3.0
+    before = states[-1].speed_mps
+    feeder.step(600)  # 3 s of model time: emergency braking after the brake delay
+    assert states[-1].speed_mps < before - 1.0
+
+
+def test_recorder_keeps_a_burst_of_5000_reliable_messages(tmp_path):
+    from tstbi_ros.bench.transport import recorder_burst
+
+    r = recorder_burst(tmp_path, 5000, 1000)
+    assert r["recorded"] == 5000 and r["recorder_says_lost"] == 0, r
+
+
+def test_receiving_sockets_are_on_the_loopback_only(spawn):
+    proc = spawn("node", "probe_sink")
+    wait_for_text(proc, "listening", timeout=30)
+    time.sleep(1.0)
+    ss = subprocess.run(["ss", "-uanp"], capture_output=True, text=True, check=True).stdout
+    mine = [ln.split() for ln in ss.splitlines() if f"pid={proc.p.pid}," in ln]
+    assert mine, ss
+    low, _high = (int(v) for v in open("/proc/sys/net/ipv4/ip_local_port_range").read().split())
+    for cols in mine:
+        addr, port = cols[3].rsplit(":", 1)
+        if addr != "127.0.0.1":
+            # rmw_fastrtps 8.4 (Jazzy) adds a UDPv4 transport of its own under LOCALHOST,
+            # without an interface whitelist: its send-only sockets take ephemeral ports
+            # (see the README). Every socket Fast DDS listens on is on the loopback.
+            assert int(port) >= low, cols
+
+
+@pytest.mark.parametrize("kind", ["ground_motion", "safety", "train", "recorder", "simulator"])
+def test_every_node_honours_sigterm_within_one_second(spawn, tmp_path, kind):
+    args = {"recorder": ["-p", f"output:={json.dumps(str(tmp_path / 'bag'))}"]}
+    ready = {
+        "ground_motion": "wave passage",
+        "safety": "until the pipeline is healthy",
+        "train": "braking",
+        "recorder": "recording",
+        "simulator": "responses every",
+    }
+    proc = spawn("node", kind, "--ros-args", *args.get(kind, []))
+    wait_for_text(proc, ready[kind], timeout=120)
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    proc.signal(signal.SIGTERM)
+    code = proc.wait(10)
+    assert time.monotonic() - t0 < 1.0 + 0.3, proc.output()  # 0.3 s: the interpreter's exit
+    assert code == 0
+
+
+def test_clear_errors_with_their_exit_codes(tmp_path):
+    garbage = tmp_path / "garbage"
+    garbage.mkdir()
+    (garbage / "metadata.yaml").write_bytes(bytes(range(256)))
+    r = tstbi("bag", "info", str(garbage))
+    assert r.returncode == 3 and "not a text file" in r.stderr and "Traceback" not in r.stderr
+    (garbage / "metadata.yaml").write_text("just: a string\n")
+    r = tstbi("bag", "info", str(garbage))
+    assert r.returncode == 3 and "not a rosbag2 metadata file" in r.stderr
+    r = tstbi("pipeline", "--record", str(tmp_path / "missing.AT2"), "--out", str(tmp_path / "o"))
+    assert r.returncode == 3 and "missing.AT2" in r.stderr and "Traceback" not in r.stderr
+    r = tstbi("node", "simulator", "--ros-args", "-p", "speed_kmhh:=200.0")
+    assert r.returncode == 2 and "unknown parameter 'speed_kmhh'" in r.stderr
+    r = tstbi("node", "safety", "--ros-args", "-p", "cars:=5")
+    assert r.returncode == 2 and "car kinds: motor, trailer" in r.stderr
+    r = tstbi("node", "safety", "--ros-args", "-p", 'cars:=["motor", "tram"]')
+    assert r.returncode == 2 and "unknown car kind 'tram'" in r.stderr
+    launch = tmp_path / "l.toml"
+    launch.write_text('[[node]]\nname = "s"\nkind = "safety"\n[node.parameters]\nx = {a = 1}\n')
+    r = tstbi("launch", str(launch))
+    assert r.returncode == 2 and str(launch) in r.stderr and "'x'" in r.stderr
