@@ -79,3 +79,19 @@ def test_sequencer_releases_every_sample_once_in_order(order, window):
     assert sum(r.n for r in released if not r.gap) == 120 - 10 * q.late  # late: in a gap
     covered = np.concatenate([np.arange(r.first, r.first + r.n) for r in released])
     assert np.array_equal(covered, np.arange(covered[0], 120)) and covered[0] == 0
+
+
+def test_no_p_wave_trigger_on_an_all_zero_lead_in_and_a_dead_channel_is_said():
+    from tstbi_ros.groundmotion.alerts import AlertConfig, StationDetector
+
+    det = StationDetector(0.005, AlertConfig())
+    zero = np.zeros(200)
+    tiny = 1e-15 * np.sin(np.arange(200.0))  # band-limited ringing of a delayed record
+    alerts = []
+    for k in range(20):  # 20 s of (almost) nothing, then a weak onset far above it
+        alerts += det.update(zero, zero, tiny if k % 2 else zero)
+    assert det.dead and not alerts
+    onset = 1e-3 * np.sin(np.arange(200.0))  # 0.1 gal: ten times the floor
+    alerts += det.update(zero, zero, onset)
+    assert not det.dead
+    assert [a.trigger for a in alerts] == [0]  # a real onset above the floor still triggers

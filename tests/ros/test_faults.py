@@ -267,3 +267,4 @@ def test_clear_errors_with_their_exit_codes(tmp_path):
     launch.write_text('[[node]]\nname = "s"\nkind = "safety"\n[node.parameters]\nx = {a = 1}\n')
     r = tstbi("launch", str(launch))
     assert r.returncode == 2 and str(launch) in r.stderr and "'x'" in r.stderr
+

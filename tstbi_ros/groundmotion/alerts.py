@@ -1,7 +1,10 @@
 """On-site earthquake detection on a station's stream, sample by sample (block by block).
 
 - P-wave onset: recursive STA/LTA of the squared vertical acceleration (Allen 1978 style),
-  triggering when STA/LTA >= ``on_ratio`` after the LTA warm-up.
+  triggering when STA/LTA >= ``on_ratio`` after the LTA warm-up - and only while the LTA is
+  above the noise floor (``noise_floor_mps2`` rms): a ratio over a zero LTA is no onset. A
+  vertical channel whose range stays below the floor for ``dead_channel_s`` is reported dead
+  (:attr:`StationDetector.dead`), a fault of its own, not an earthquake.
 - Acceleration threshold: peak horizontal acceleration (vector of x, y) reaching
   ``accel_threshold_mps2`` (Shinkansen practice: 40 gal = 0.40 m/s^2).
 - Intensity: JMA instrumental intensity of the record so far reaching ``intensity_threshold``
@@ -33,6 +36,8 @@ class AlertConfig:
     intensity_threshold: float = 4.0
     intensity_period_s: float = 1.0
     intensity_window_s: float = 60.0
+    noise_floor_mps2: float = 1.0e-4
+    dead_channel_s: float = 10.0
 
     @staticmethod
     def from_table(table: dict, where: str) -> AlertConfig:
@@ -77,6 +82,8 @@ class StationDetector:
         self._history: list[np.ndarray] = []
         self._since_intensity = 0
         self.fired: set[int] = set()
+        self._quiet = 0  # consecutive samples (block by block) within the noise floor
+        self.dead = False
 
     def _intensity(self) -> float:
         keep = int(self.config.intensity_window_s / self.dt_s)
@@ -93,6 +100,13 @@ class StationDetector:
         a_lta = self.dt_s / cfg.lta_s
         warm = int(cfg.lta_s / self.dt_s)
         horizontal = np.hypot(x, y)
+        floor2 = cfg.noise_floor_mps2**2
+        finite_z = z[np.isfinite(z)]
+        if finite_z.size and float(np.ptp(finite_z)) < cfg.noise_floor_mps2:
+            self._quiet += z.size
+        else:
+            self._quiet = 0
+        self.dead = self._quiet * self.dt_s >= cfg.dead_channel_s
         for i in range(z.size):
             zi = z[i]
             if not math.isfinite(zi):
@@ -108,7 +122,7 @@ class StationDetector:
             if (
                 TRIGGER_P_WAVE not in self.fired
                 and self._count > warm
-                and self._lta > 0
+                and self._lta > floor2
                 and self._sta / self._lta >= cfg.on_ratio
             ):
                 self.fired.add(TRIGGER_P_WAVE)

@@ -97,7 +97,18 @@ class GroundMotionNode(StreamWorker, Node):
 
     def _publish_alerts(self, block, epoch: float) -> None:
         det = self.detectors[block.station_index]
-        for alert in det.update(block.x, block.y, block.z):
+        was_dead = det.dead
+        alerts = det.update(block.x, block.y, block.z)
+        if det.dead != was_dead:
+            floor = det.config.noise_floor_mps2
+            if det.dead:
+                self.get_logger().warning(
+                    f"station {block.station_id}: vertical channel dead (range below "
+                    f"{floor:g} m/s^2 for {det.config.dead_channel_s:g} s): no P-wave trigger"
+                )
+            else:
+                self.get_logger().info(f"station {block.station_id}: vertical channel alive")
+        for alert in alerts:
             msg = EarthquakeAlert()
             msg.header.stamp = self.get_clock().now().to_msg()
             msg.header.frame_id = "line"
