@@ -119,7 +119,7 @@ def test_a_station_resuming_after_silence_is_readmitted_and_recovers(scenario):
     assert eng.status == STATUS_DEGRADED and "GM15" in eng.detail
     gm15 = next(s for s in eng.stations if s.station_id == "GM15")
     assert gm15.next_index == 480  # re-admitted where it resumed: not lost for good
-    assert gm15.sequencer.gaps == 1 and gm15.sequencer.gap_samples == 400
+    assert gm15.input.sequencer.gaps == 1 and gm15.input.sequencer.gap_samples == 400
     _feed_from(eng, scenario, 2.4, 4.6)  # 2.2 s of valid data: the hold (2 s) has passed
     assert eng.status == STATUS_OK, eng.detail
     assert eng.model_time_s > 4.5
@@ -161,9 +161,9 @@ def test_a_malformed_block_is_dropped_as_a_gap(scenario):
     assert eng.add_block(st.station_id, 20, y[20:30], z[20:30])
     eng.advance()
     gm00 = eng.stations[0]
-    assert gm00.next_index == 30 and gm00.sequencer.gap_samples == 10
-    assert gm00.counts == {"malformed": 3}
-    assert "sample_rate_hz = -200 Hz is not > 0" in gm00.problem or "missing" in gm00.problem
+    assert gm00.next_index == 30 and gm00.input.sequencer.gap_samples == 10
+    assert gm00.input.counts == {"malformed": 3}
+    assert "sample_rate_hz = -200 Hz is not > 0" in gm00.input.problem or "missing" in gm00.input.problem
 
 
 def test_silent_station_degrades(scenario):

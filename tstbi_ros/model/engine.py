@@ -1,10 +1,10 @@
 """The streaming engine: the coupled model advanced as seismograph blocks arrive, clocked by
 the samples, never ahead of the data.
 
-Every block is checked before a sample is used (:mod:`tstbi_ros.groundmotion.blockcheck`) and
-put back in order per station (:mod:`tstbi_ros.groundmotion.sequencer`: a reorder window,
-late blocks dropped and counted, a station that resumes after a silence re-admitted at its
-new index). Every support takes the station nearest to it (or the first, for uniform input).
+Every block is taken through the station's :class:`~tstbi_ros.groundmotion.station_input.
+StationInput` before a sample is used: checked, put back in order (a reorder window, late
+blocks dropped and counted, a station that resumes after a silence re-admitted at its new
+index). Every support takes the station nearest to it (or the first, for uniform input).
 ``advance()`` steps the model up to the newest sample time that every live station has
 delivered.
 
@@ -24,14 +24,13 @@ Memory is bounded: only the last samples needed for interpolation are kept.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
 
-from tstbi_ros.groundmotion.blockcheck import MALFORMED, OK, check_block
 from tstbi_ros.groundmotion.record import QUALITY_OK
-from tstbi_ros.groundmotion.sequencer import BlockSequencer
+from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.simulation import DivergedError, Simulation, StepOutput, TrainPath
@@ -42,17 +41,17 @@ STATUS_OK, STATUS_DEGRADED, STATUS_DIVERGED = 0, 1, 2
 
 @dataclass
 class _Station:
-    station_id: str
+    input: StationInput
     chainage_m: float
-    sequencer: BlockSequencer
     stale: bool = False
-    problem: str = ""  # the last reason its samples were not (fully) trusted
-    problem_until: int = 0  # sample index from which it is trusted again
-    counts: dict[str, int] = field(default_factory=dict)  # invalid, malformed, degraded blocks
+
+    @property
+    def station_id(self) -> str:
+        return self.input.station_id
 
     @property
     def next_index(self) -> int:
-        return self.sequencer.next_index
+        return self.input.next_index
 
 
 class StreamingSupportMotion:
@@ -214,8 +213,10 @@ class StreamingEngine:
             raise ValueError("the engine needs at least one ground-motion station")
         s = modal.structure
         window = round(reorder_window_s * sample_rate_hz)
-        self.stations = [_Station(sid, ch, BlockSequencer(window)) for sid, ch in stations]
-        self.hold_samples = round(recovery_hold_s * sample_rate_hz)
+        hold = round(recovery_hold_s * sample_rate_hz)
+        self.stations = [
+            _Station(StationInput(sid, sample_rate_hz, window, hold), ch) for sid, ch in stations
+        ]
         chainages = np.array([ch for _, ch in stations])
         support_x = np.arange(s.n_supports) * s.span_length_m
         if uniform:
@@ -240,10 +241,11 @@ class StreamingEngine:
         self.timeout = station_timeout_s
         self.output_every = output_every
         self.unknown_station_blocks = 0
+        self.last_offer: Offer | None = None  # what became of the block offered last
         self.status = STATUS_OK
         self.detail = ""
         self._diverged = ""
-        self._index = {sid: i for i, (sid, _) in enumerate(stations)}
+        self.station_index = {sid: i for i, (sid, _) in enumerate(stations)}
 
     @property
     def model_time_s(self) -> float:
@@ -252,7 +254,7 @@ class StreamingEngine:
     @property
     def dropped(self) -> int:
         """Blocks dropped: unknown station, duplicate or later than the reorder window."""
-        return self.unknown_station_blocks + sum(st.sequencer.late for st in self.stations)
+        return self.unknown_station_blocks + sum(st.input.late for st in self.stations)
 
     def add_block(
         self,
@@ -269,66 +271,39 @@ class StreamingEngine:
         """Offer one block (lateral y, vertical z, m/s^2; the along-line x and the block's
         sample rate are checked when given). False if it was dropped (unknown station,
         malformed, duplicate or late); an invalid block is accepted as a gap of its length
-        (the gap rule, see the module doc)."""
-        i = self._index.get(station_id)
+        (the gap rule, see the module doc). ``last_offer`` says what became of it."""
+        i = self.station_index.get(station_id)
         if i is None:
             self.unknown_station_blocks += 1
+            self.last_offer = Offer(False, LATE, f"unknown station {station_id!r}: dropped", [])
             return False
         st = self.stations[i]
-        y, z = np.asarray(y, dtype=float), np.asarray(z, dtype=float)
-        verdict = check_block(
-            self.fs if sample_rate_hz is None else sample_rate_hz,
-            self.fs,
-            np.zeros_like(y) if x is None else np.asarray(x, dtype=float),
+        offer = st.input.offer(
+            first_sample_index,
+            np.zeros_like(np.asarray(y, dtype=float)) if x is None else x,
             y,
             z,
-            quality,
-            quality_detail,
+            sample_rate_hz=sample_rate_hz,
+            quality=quality,
+            quality_detail=quality_detail,
         )
-        if verdict.kind != OK:
-            st.counts[verdict.kind] = st.counts.get(verdict.kind, 0) + 1
-            end = first_sample_index + max(verdict.n_samples, 1)
-            self._note(
-                st, end, f"block at sample {first_sample_index} {verdict.kind}: {verdict.reason}"
-            )
-        if verdict.kind == MALFORMED:
-            return False  # its samples become a gap when the stream goes on
-        late_before = st.sequencer.late
-        runs = st.sequencer.push(
-            first_sample_index, verdict.n_samples, (y, z) if verdict.usable else None
-        )
-        if st.sequencer.late > late_before:
-            return False
-        self._release(i, st, runs, first_sample_index, verdict.usable)
-        return True
+        self.last_offer = offer
+        self._release(i, offer.runs)
+        return offer.accepted
 
     def end_station(self, station_id: str) -> None:
         """The station has sent its last block: release what waits in its reorder window."""
-        i = self._index.get(station_id)
-        if i is None:
-            return
-        st = self.stations[i]
-        self._release(i, st, st.sequencer.flush(), None, True)
+        i = self.station_index.get(station_id)
+        if i is not None:
+            self._release(i, self.stations[i].input.flush())
 
-    def _release(self, i: int, st: _Station, runs, first_sample_index, usable) -> None:
+    def _release(self, i: int, runs) -> None:
         for run in runs:
-            if run.gap:
-                zero = np.zeros(run.n)
-                self.ground.push(i, run.first, zero, zero)
-                if run.first != first_sample_index or usable:
-                    self._note(
-                        st,
-                        run.first + run.n,
-                        f"{run.n} samples missing from sample {run.first} "
-                        "(held at zero acceleration)",
-                    )
+            if run.gap:  # the gap rule: the support held at zero acceleration
+                self.ground.push(i, run.first, np.zeros(run.n), np.zeros(run.n))
             else:
-                self.ground.push(i, run.first, *run.payload)
-            st.stale = False
-
-    def _note(self, st: _Station, bad_until: int, reason: str) -> None:
-        st.problem = reason
-        st.problem_until = max(st.problem_until, bad_until + self.hold_samples)
+                self.ground.push(i, run.first, run.payload[:, 1], run.payload[:, 2])
+            self.stations[i].stale = False
 
     def station_problems(self) -> list[str]:
         """Why each station is not (yet) trusted: stale, or a problem within the hold."""
@@ -336,8 +311,8 @@ class StreamingEngine:
         for st in self.stations:
             if st.stale:
                 out.append(f"{st.station_id} silent > {self.timeout:g} s")
-            elif st.next_index < st.problem_until:
-                out.append(f"{st.station_id}: {st.problem}")
+            elif not st.input.trusted():
+                out.append(f"{st.station_id}: {st.input.problem}")
         return out
 
     def set_train_speed(self, model_time_s: float, speed_mps: float) -> None:

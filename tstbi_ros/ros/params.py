@@ -130,6 +130,24 @@ CARS = Param(
 )
 
 
+# How a receiver of GroundMotion takes a station's stream (the simulator and the safety node
+# must agree; see tstbi_ros.groundmotion.station_input).
+STATION_INPUT = [
+    Param(
+        "reorder_window_s",
+        0.1,
+        "a block ahead of the next expected waits this long (of samples) for the missing one",
+        lambda v: None if v >= 0 else "must be >= 0",
+    ),
+    Param(
+        "recovery_hold_s",
+        2.0,
+        "a station is trusted again after this much valid data (s of samples)",
+        lambda v: None if v >= 0 else "must be >= 0",
+    ),
+]
+
+
 def positive(value: float) -> str | None:
     return None if value > 0 else "must be > 0"
 

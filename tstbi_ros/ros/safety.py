@@ -44,7 +44,7 @@ from tstbi_ros.control.train_state import train_state_problem
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.ground_motion import ALERT_QOS
-from tstbi_ros.ros.params import CARS, Param, declare_parameters
+from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters
 from tstbi_ros.ros.qos import ADVISORY_QOS
 from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
@@ -95,18 +95,7 @@ PARAMS = [
     Param("train_state_topic", "/train_state", "TrainState topic"),
     Param("advisory_topic", "/speed_advisory", "SpeedAdvisory topic"),
     Param("indices_topic", "/safety_indices", "SafetyIndices topic"),
-    Param(
-        "reorder_window_s",
-        0.1,
-        "a block ahead of the next expected waits this long (of samples) for the missing one",
-        lambda v: None if v >= 0 else "must be >= 0",
-    ),
-    Param(
-        "recovery_hold_s",
-        2.0,
-        "a station is trusted again after this much valid data (s of samples)",
-        lambda v: None if v >= 0 else "must be >= 0",
-    ),
+    *STATION_INPUT,
 ]
 
 DEEP = QoSProfile(
@@ -298,7 +287,7 @@ class SafetyNode(Node):
     def _on_ground(self, msg: GroundMotion) -> None:
         with self.lock:
             sid = msg.station_id
-            accepted, problem = self.records.add(
+            offer = self.records.add(
                 sid,
                 int(msg.first_sample_index),
                 msg.accel_x,
@@ -308,12 +297,12 @@ class SafetyNode(Node):
                 quality=int(msg.quality),
                 quality_detail=msg.quality_detail,
             )
-            if problem:
-                self.faults.report(self.params["ground_motion_topic"], sid or "?", problem)
+            if offer.bad:
+                self.faults.report(self.params["ground_motion_topic"], sid or "?", offer.problem)
             if sid not in self.station_index:
                 return  # an unknown station says nothing about the known ones
             self.gm_last_wall[sid] = time.monotonic()
-            if accepted and sid not in self.epoch_s:
+            if offer.accepted and sid not in self.epoch_s:
                 t0 = msg.first_sample_time.sec + 1e-9 * msg.first_sample_time.nanosec
                 self.epoch_s[sid] = t0 - int(msg.first_sample_index) / self.records.fs
             if msg.end_of_stream:

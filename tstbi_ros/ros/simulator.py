@@ -30,7 +30,7 @@ from tstbi_ros.model.run import default_modal
 from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.faults import InputFaults, guarded
-from tstbi_ros.ros.params import CARS, Param, declare_parameters, positive
+from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters, positive
 
 PARAMS = [
     Param("scenario", "", "ground-motion scenario TOML giving the stations; empty: default"),
@@ -53,18 +53,7 @@ PARAMS = [
     Param("dt_s", 2.0e-4, "model time step (s); must divide the sample interval", positive),
     Param("publish_rate_hz", 100.0, "TrainResponse rate in model time (Hz)", positive),
     Param("station_timeout_s", 0.5, "a station this far behind the others is stale (s)", positive),
-    Param(
-        "reorder_window_s",
-        0.1,
-        "a block ahead of the next expected waits this long (of samples) for the missing one",
-        lambda v: None if v >= 0 else "must be >= 0",
-    ),
-    Param(
-        "recovery_hold_s",
-        2.0,
-        "a station is trusted again after this much valid data (s of samples)",
-        lambda v: None if v >= 0 else "must be >= 0",
-    ),
+    *STATION_INPUT,
     Param("train_state_max_age_s", 0.5, "a TrainState stamped longer ago is stale (s)", positive),
     Param("exit_at_end", False, "finish when every station has ended its stream"),
 ]
@@ -158,9 +147,7 @@ class SimulatorNode(Node):
 
     def _on_block(self, msg: GroundMotion) -> None:
         e = self.engine
-        station = next((s for s in e.stations if s.station_id == msg.station_id), None)
-        before = dict(station.counts) if station else {}
-        accepted = e.add_block(
+        e.add_block(
             msg.station_id,
             int(msg.first_sample_index),
             np.asarray(msg.accel_y, dtype=float),
@@ -170,19 +157,12 @@ class SimulatorNode(Node):
             quality=int(msg.quality),
             quality_detail=msg.quality_detail,
         )
-        topic = self.params["ground_motion_topic"]
-        if station is None:
-            self.faults.report(topic, msg.station_id or "?", "unknown station: dropped")
-        elif station.counts != before and (
-            station.counts.get("invalid", 0) > before.get("invalid", 0)
-            or station.counts.get("malformed", 0) > before.get("malformed", 0)
-        ):
-            self.faults.report(topic, msg.station_id, station.problem)
-        elif not accepted:
+        offer = e.last_offer
+        if offer is not None and offer.bad:
             self.faults.report(
-                topic, msg.station_id, f"block at sample {msg.first_sample_index} late: dropped"
+                self.params["ground_motion_topic"], msg.station_id or "?", offer.problem
             )
-        if msg.end_of_stream and station is not None:
+        if msg.end_of_stream and msg.station_id in e.station_index:
             e.end_station(msg.station_id)
             self.ended.add(msg.station_id)
         for out in e.advance():

@@ -2,8 +2,9 @@
 whether it has subsided (for releasing a latched STOP), and the support accelerations of a
 look-ahead window, continued beyond the newest sample by a forecast.
 
-Blocks are checked and put in order as the simulator does (the block check, the reorder
-window, the gap rule): samples that are missing or invalid are kept as NaN, so they never
+Blocks are taken as the simulator takes them (one
+:class:`~tstbi_ros.groundmotion.station_input.StationInput` per station: checked, put in
+order, trusted after a hold); samples that are missing or invalid are kept as NaN, so they never
 read as quiet ground - a station with NaN in the quiet window has not subsided - and a
 station is "not trusted" until it has delivered valid samples for ``recovery_hold_s``. The
 look-ahead reads NaN as zero acceleration (the model's gap rule). The forecast:
@@ -19,9 +20,8 @@ import math
 
 import numpy as np
 
-from tstbi_ros.groundmotion.blockcheck import MALFORMED, OK, check_block
 from tstbi_ros.groundmotion.record import QUALITY_OK
-from tstbi_ros.groundmotion.sequencer import BlockSequencer
+from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput
 
 
 class StationRecords:
@@ -45,14 +45,12 @@ class StationRecords:
         self._base = [0] * len(stations)  # sample index of the first sample kept
         self._xyz: list[list[np.ndarray]] = [[] for _ in stations]
         window = round(reorder_window_s * sample_rate_hz)
-        self._seq = [BlockSequencer(window) for _ in stations]
-        self.hold = round(recovery_hold_s * sample_rate_hz)
-        self._problem = [""] * len(stations)
-        self._problem_until = [0] * len(stations)
+        hold = round(recovery_hold_s * sample_rate_hz)
+        self._inputs = [StationInput(sid, sample_rate_hz, window, hold) for sid in self.ids]
 
     @property
     def _next(self) -> list[int]:
-        return [q.next_index for q in self._seq]
+        return [q.next_index for q in self._inputs]
 
     def add(
         self,
@@ -65,68 +63,44 @@ class StationRecords:
         sample_rate_hz: float | None = None,
         quality: int = QUALITY_OK,
         quality_detail: str = "",
-    ) -> tuple[bool, str]:
-        """Offer one block. Returns (accepted, problem): not accepted when the station is
-        unknown, the block malformed, a duplicate or late; the problem ('' if none) says what
-        was wrong with it (an invalid block is accepted as a gap of its length)."""
+    ) -> Offer:
+        """Offer one block; what became of it (not accepted when the station is unknown, the
+        block malformed, a duplicate or late; an invalid block is accepted as a gap)."""
         i = self._index.get(station_id)
         if i is None:
-            return False, f"unknown station {station_id!r}"
-        x, y, z = (np.asarray(a, dtype=float) for a in (x, y, z))
-        v = check_block(
-            self.fs if sample_rate_hz is None else sample_rate_hz,
-            self.fs,
+            return Offer(False, LATE, f"unknown station {station_id!r}: dropped", [])
+        offer = self._inputs[i].offer(
+            first_index,
             x,
             y,
             z,
-            quality,
-            quality_detail,
+            sample_rate_hz=sample_rate_hz,
+            quality=quality,
+            quality_detail=quality_detail,
         )
-        problem = "" if v.kind == OK else f"block at sample {first_index} {v.kind}: {v.reason}"
-        if problem:
-            self._note(i, first_index + max(v.n_samples, 1), problem)
-        if v.kind == MALFORMED:
-            return False, problem
-        seq = self._seq[i]
-        late = seq.late
-        runs = seq.push(first_index, v.n_samples, np.column_stack([x, y, z]) if v.usable else None)
-        if seq.late > late:
-            return False, problem or f"block at sample {first_index} duplicate or late: dropped"
-        for run in runs:
-            block = run.payload if not run.gap else np.full((run.n, 3), np.nan)
-            if run.gap and run.first != first_index:
-                self._note(i, run.first + run.n, f"{run.n} samples missing from {run.first}")
-            self._append(i, run.first, block)
-        return True, problem
+        self._keep(i, offer.runs)
+        return offer
 
     def end_station(self, station_id: str) -> None:
         """The station has sent its last block: release what waits in its reorder window."""
         i = self._index.get(station_id)
         if i is not None:
-            for run in self._seq[i].flush():
-                self._append(
-                    i, run.first, np.full((run.n, 3), np.nan) if run.gap else run.payload
-                )
+            self._keep(i, self._inputs[i].flush())
 
-    def _note(self, i: int, bad_until: int, problem: str) -> None:
-        self._problem[i] = problem
-        self._problem_until[i] = max(self._problem_until[i], bad_until + self.hold)
+    def _keep(self, i: int, runs) -> None:
+        for run in runs:  # missing or invalid samples are kept as NaN: never read as quiet
+            self._append(i, run.first, np.full((run.n, 3), np.nan) if run.gap else run.payload)
 
     def problems(self) -> dict[str, str]:
         """Stations whose newest data are not (yet) trusted, with the reason: an invalid,
         malformed or missing block within the last ``recovery_hold_s`` of its samples."""
-        nxt = self._next
-        return {
-            sid: self._problem[i]
-            for i, sid in enumerate(self.ids)
-            if nxt[i] < self._problem_until[i]
-        }
+        return {q.station_id: q.problem for q in self._inputs if not q.trusted()}
 
     def _append(self, i: int, first_index: int, block: np.ndarray) -> None:
         if not self._xyz[i]:
             self._base[i] = first_index
         self._xyz[i].append(block)
-        kept = self._seq[i].next_index - self._base[i]
+        kept = self._inputs[i].next_index - self._base[i]
         while kept - self._xyz[i][0].shape[0] >= self.keep:
             kept -= self._xyz[i][0].shape[0]
             self._base[i] += self._xyz[i].pop(0).shape[0]

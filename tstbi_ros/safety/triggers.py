@@ -101,6 +101,14 @@ def _fixed(level: int, cause: str, reason: str) -> Condition:
     return Condition(level, level, cause, reason)
 
 
+def _input_lost(
+    h: Health, cause: str, levels: tuple[int, int], text: str
+) -> Condition:
+    """An input lost or not trusted: ``levels`` (normal, during an alert) by the alert."""
+    during = " during an earthquake alert" if h.alert_active else ""
+    return _fixed(levels[1] if h.alert_active else levels[0], cause, f"{text}{during}")
+
+
 def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
     fs = cfg.fail_safe
     out = []
@@ -113,11 +121,12 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
         # to proceed on, but no failure either
         out.append(_fixed(fs.waiting, "end_of_data", "the ground-motion streams have ended"))
     elif h.response_age_s > fs.response_timeout_s:
-        level = fs.simulator_silent_during_alert if h.alert_active else fs.simulator_silent
-        during = " during an earthquake alert" if h.alert_active else ""
         out.append(
-            _fixed(
-                level, "simulator_silent", f"no TrainResponse for {h.response_age_s:.2f} s{during}"
+            _input_lost(
+                h,
+                "simulator_silent",
+                (fs.simulator_silent, fs.simulator_silent_during_alert),
+                f"no TrainResponse for {h.response_age_s:.2f} s",
             )
         )
     if h.response_problem:
@@ -147,35 +156,30 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
     if not h.ground_motion_seen:
         out.append(_fixed(fs.waiting, "waiting", "no GroundMotion block yet"))
     elif h.ground_motion_age_s > fs.ground_motion_timeout_s:
-        level = fs.ground_motion_stale_during_alert if h.alert_active else fs.ground_motion_stale
-        during = " during an earthquake alert" if h.alert_active else ""
         out.append(
-            _fixed(
-                level,
+            _input_lost(
+                h,
                 "ground_motion_stale",
-                f"no GroundMotion for {h.ground_motion_age_s:.2f} s{during}",
+                (fs.ground_motion_stale, fs.ground_motion_stale_during_alert),
+                f"no GroundMotion for {h.ground_motion_age_s:.2f} s",
             )
         )
     if h.ground_motion_problems:
-        level = (
-            fs.ground_motion_invalid_during_alert if h.alert_active else fs.ground_motion_invalid
-        )
-        during = " during an earthquake alert" if h.alert_active else ""
         out.append(
-            _fixed(
-                level,
+            _input_lost(
+                h,
                 "ground_motion_invalid",
-                f"ground motion not trusted{during}: {'; '.join(h.ground_motion_problems)}",
+                (fs.ground_motion_invalid, fs.ground_motion_invalid_during_alert),
+                f"ground motion not trusted: {'; '.join(h.ground_motion_problems)}",
             )
         )
     if h.train_state_seen and h.train_state_age_s > fs.train_state_timeout_s:
-        level = fs.train_state_silent_during_alert if h.alert_active else fs.train_state_silent
-        during = " during an earthquake alert" if h.alert_active else ""
         out.append(
-            _fixed(
-                level,
+            _input_lost(
+                h,
                 "train_state_silent",
-                f"no TrainState for {h.train_state_age_s:.2f} s{during}",
+                (fs.train_state_silent, fs.train_state_silent_during_alert),
+                f"no TrainState for {h.train_state_age_s:.2f} s",
             )
         )
     if h.train_state_problem:
