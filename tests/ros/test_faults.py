@@ -268,3 +268,26 @@ def test_clear_errors_with_their_exit_codes(tmp_path):
     r = tstbi("launch", str(launch))
     assert r.returncode == 2 and str(launch) in r.stderr and "'x'" in r.stderr
 
+
+
+def test_a_station_resuming_after_silence_is_readmitted_by_the_safety_node(spawn, feeder):
+    import test_safety_node as tsn
+
+    safety(spawn)
+    feeder.wait_matched()
+    feeder.step(900)
+    go = feeder.wait_for(lambda a: a.level == 0)
+    everyone = tsn.STATIONS
+    tsn.STATIONS = tuple(s for s in everyone if s[0] != "GM08")  # GM08 falls silent for 4 s
+    try:
+        feeder.step(800)
+    finally:
+        tsn.STATIONS = everyone
+    feeder.step(1600)  # it resumes at its new sample index; 8 s of data for the hold times
+    seen = [a for a in feeder.advisories if a.sequence > go.sequence]
+    degraded = [a for a in seen if a.level == 1 and "GM08" in a.reason]
+    assert degraded, [(a.level, a.reason) for a in seen]
+    # PROCEED again: its blocks are taken again (a station whose blocks were all dropped
+    # as out of order would stay silent, and CAUTION, for good)
+    back = feeder.wait_for(lambda a: a.level == 0 and a.sequence > degraded[0].sequence)
+    assert back.reason == "all indices within limits"

@@ -301,7 +301,8 @@ class SafetyNode(Node):
                 self.faults.report(self.params["ground_motion_topic"], sid or "?", offer.problem)
             if sid not in self.station_index:
                 return  # an unknown station says nothing about the known ones
-            self.gm_last_wall[sid] = time.monotonic()
+            if offer.accepted:  # a station whose blocks are all dropped is as good as silent
+                self.gm_last_wall[sid] = time.monotonic()
             if offer.accepted and sid not in self.epoch_s:
                 t0 = msg.first_sample_time.sec + 1e-9 * msg.first_sample_time.nanosec
                 self.epoch_s[sid] = t0 - int(msg.first_sample_index) / self.records.fs
@@ -414,11 +415,22 @@ class SafetyNode(Node):
             response_problem=self.response_problem,
             ground_motion_seen=gm_seen,
             ground_motion_age_s=gm_age,
+            ground_motion_silent=tuple(
+                sorted(
+                    sid
+                    for sid, w in self.gm_last_wall.items()
+                    if sid not in self.gm_ended and now - w > fs.ground_motion_timeout_s
+                )
+            ),
             alert_active=bool(self.alerts),
             train_state_problem=self.train_problem,
             streams_ended=gm_seen and len(self.gm_ended) == self.n_stations,
             ground_motion_problems=tuple(
-                f"{sid}: {why}" for sid, why in sorted(self.records.problems().items())
+                f"{sid}: {why}"
+                for sid, why in sorted(
+                    self.records.problems(fs.ground_motion_timeout_s).items()
+                )
+                if sid not in self.gm_ended
             ),
             train_state_seen=train_seen,
             train_state_age_s=now - self.last_train_wall if train_seen else math.inf,

@@ -91,10 +91,18 @@ class StationRecords:
         for run in runs:  # missing or invalid samples are kept as NaN: never read as quiet
             self._append(i, run.first, np.full((run.n, 3), np.nan) if run.gap else run.payload)
 
-    def problems(self) -> dict[str, str]:
+    def problems(self, max_lag_s: float = math.inf) -> dict[str, str]:
         """Stations whose newest data are not (yet) trusted, with the reason: an invalid,
-        malformed or missing block within the last ``recovery_hold_s`` of its samples."""
-        return {q.station_id: q.problem for q in self._inputs if not q.trusted()}
+        malformed or missing block within the last ``recovery_hold_s`` of its samples, or
+        samples behind the most advanced station's by more than ``max_lag_s`` (on the
+        sample clock: whatever arrives, a station that delivers nothing usable is late)."""
+        out = {q.station_id: q.problem for q in self._inputs if not q.trusted()}
+        newest = max(q.next_index for q in self._inputs)
+        for q in self._inputs:
+            lag = (newest - q.next_index) / self.fs
+            if lag > max_lag_s and q.station_id not in out:
+                out[q.station_id] = f"its samples lag the other stations' by {lag:.2f} s"
+        return out
 
     def _append(self, i: int, first_index: int, block: np.ndarray) -> None:
         if not self._xyz[i]:

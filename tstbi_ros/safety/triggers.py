@@ -27,7 +27,8 @@ class Health:
     response_detail: str = ""
     response_problem: str = ""
     ground_motion_seen: bool = False
-    ground_motion_age_s: float = math.inf
+    ground_motion_age_s: float = math.inf  # of the station heard from longest ago
+    ground_motion_silent: tuple[str, ...] = ()  # the stations silent beyond the timeout
     alert_active: bool = False
     train_state_problem: str = ""
     streams_ended: bool = False  # every station has sent its last block
@@ -161,7 +162,8 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
                 h,
                 "ground_motion_stale",
                 (fs.ground_motion_stale, fs.ground_motion_stale_during_alert),
-                f"no GroundMotion for {h.ground_motion_age_s:.2f} s",
+                f"no GroundMotion for {h.ground_motion_age_s:.2f} s"
+                + (f" from {', '.join(h.ground_motion_silent)}" if h.ground_motion_silent else ""),
             )
         )
     if h.ground_motion_problems:
