@@ -39,9 +39,18 @@ def _cmd_launch(ns: argparse.Namespace, extra: list[str]) -> int:
     from tstbi_ros.ros.launcher import Launcher, run_single_process
     from tstbi_ros.ros.nodes import NODE_KINDS
 
+    from tstbi_ros.ros.nodes import node_class
+    from tstbi_ros.ros.params import ParameterError, validate_parameters
+
     try:
         config = load_launch_config(ns.config, set(NODE_KINDS))
-    except LaunchConfigError as exc:
+        for spec in config.nodes:  # every parameter checked before any node starts
+            validate_parameters(
+                f"{config.source}: node {spec.name!r} ({spec.kind})",
+                node_class(spec.kind).PARAMETERS,
+                spec.parameters,
+            )
+    except (LaunchConfigError, ParameterError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     if ns.single_process:

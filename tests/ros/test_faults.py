@@ -267,6 +267,77 @@ def test_clear_errors_with_their_exit_codes(tmp_path):
     launch.write_text('[[node]]\nname = "s"\nkind = "safety"\n[node.parameters]\nx = {a = 1}\n')
     r = tstbi("launch", str(launch))
     assert r.returncode == 2 and str(launch) in r.stderr and "'x'" in r.stderr
+    launch.write_text(
+        '[[node]]\nname = "sim"\nkind = "simulator"\n[node.parameters]\nspeed_kmh = "fast"\n'
+    )
+    r = tstbi("launch", str(launch))  # checked before any node starts
+    assert r.returncode == 2 and "started" not in r.stdout, r.stdout
+    assert f"{launch}: node 'sim' (simulator): parameter 'speed_kmh' = 'fast'" in r.stderr
+    knet = _obspy_test_knet()
+    cut = tmp_path / "cut.knet"
+    cut.write_bytes(knet.read_bytes()[:-7])  # cut inside its last line
+    r = tstbi("gm", "info", str(cut))
+    assert r.returncode == 3 and f"{cut}, line 755" in r.stderr and "Traceback" not in r.stderr
+    bag = _truncated_bag(tmp_path / "bag")
+    r = tstbi("play", str(bag))
+    assert r.returncode == 3 and "is truncated" in r.stderr and "messages are missing" in r.stderr
+    assert "--allow-truncated" in r.stderr
+
+
+def _obspy_test_knet():
+    from importlib.resources import files
+
+    return files("obspy") / "io" / "nied" / "tests" / "data" / "test.knet"
+
+
+def _truncated_bag(path):
+    """A bag of 300 GroundMotion messages whose MCAP file lost its second half (a crash)."""
+    from rclpy.serialization import serialize_message
+    from tstbi_msgs.msg import GroundMotion
+
+    from tstbi_ros.bag import BagWriter, message_definition
+    from tstbi_ros.bag.qos import qos_dict
+
+    with BagWriter(path, chunk_size_bytes=4096) as writer:
+        writer.add_topic("/gm", message_definition("tstbi_msgs/msg/GroundMotion"), [qos_dict()])
+        for k in range(300):
+            m = GroundMotion(station_id="S", sample_rate_hz=200.0, first_sample_index=10 * k)
+            m.accel_x = m.accel_y = m.accel_z = [0.01 * k] * 10
+            writer.write("/gm", serialize_message(m), 1_000_000_000 + 5_000_000 * k)
+    mcap = path / f"{path.name}_0.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    return path
+
+
+def test_the_pipeline_after_its_recorder_is_killed(tmp_path):
+    import conftest
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [*conftest.TSTBI, "pipeline", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=conftest.REPO,
+    )
+    lines, pid, killed = [], None, False
+    for line in proc.stdout:
+        lines.append(line)
+        m = re.search(r"started recorder \(recorder\), pid (\d+)", line)
+        if m:
+            pid = int(m.group(1))
+        if pid and not killed and "EARTHQUAKE ALERT" in line:
+            time.sleep(1.5)  # a chunk or more is on disk
+            subprocess.run(["kill", "-9", str(pid)], check=False)
+            killed = True
+    code = proc.wait(120)
+    log = "".join(lines)
+    assert code == 1, log[-3000:]
+    assert "[launch] node recorder was killed by SIGKILL" in log
+    assert re.search(r"recorder recorder died: bag \S+ reindexed \(\d+ messages\)", log), log[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["run_ok"] is False and summary["failure"]["node"] == "recorder"
+    assert read_messages(out / "bag", "/speed_advisory")  # what it had recorded is kept
 
 
 

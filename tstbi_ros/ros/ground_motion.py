@@ -76,6 +76,7 @@ def _stamp(msg_time, t_s: float) -> None:
 class GroundMotionNode(StreamWorker, Node):
     """Publishes the scenario once; ``finished`` is set at the end of the stream."""
 
+    PARAMETERS = PARAMS  # what it declares (the launcher checks launch files with it)
 
     def __init__(self, node_name: str = "ground_motion", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

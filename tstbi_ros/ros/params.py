@@ -45,12 +45,12 @@ def _expected(default: Any) -> str:
     raise TypeError(f"unsupported parameter default {default!r}")
 
 
-def _coerce(node: Node, spec: Param, value: Any) -> Any:
+def _coerce(where: str, spec: Param, value: Any) -> Any:
     kind = _expected(spec.default)
     article = "an" if kind[0] in "aeiou" else "a"
     hint = f" ({spec.hint()})" if spec.hint else ""
     bad = ParameterError(
-        f"node {node.get_name()}: parameter {spec.name!r} = {value!r} is not {article} {kind}"
+        f"{where}: parameter {spec.name!r} = {value!r} is not {article} {kind}"
         f"{hint}"
     )
     if value is None:
@@ -67,7 +67,7 @@ def _coerce(node: Node, spec: Param, value: Any) -> Any:
         value = float(value)
         if not math.isfinite(value):
             raise ParameterError(
-                f"node {node.get_name()}: parameter {spec.name!r} = {value!r} is not finite"
+                f"{where}: parameter {spec.name!r} = {value!r} is not finite"
             )
     elif kind == "string":
         if not isinstance(value, str):
@@ -81,30 +81,38 @@ def _coerce(node: Node, spec: Param, value: Any) -> Any:
     return value
 
 
-def declare_parameters(node: Node, specs: list[Param]) -> dict[str, Any]:
-    """Declare ``specs`` on ``node`` and return their validated values by name."""
+def validate_parameters(where: str, specs: list[Param], given: dict[str, Any]) -> dict[str, Any]:
+    """The values of ``specs`` from ``given`` (name -> value; a missing one takes its
+    default), each checked; an unknown name is an error too (a typo must not run at the
+    default). ``where`` names the node (and the file) in the errors."""
+    known = {spec.name for spec in specs}
+    unknown = sorted(set(given) - known - {"use_sim_time"})
+    if unknown:
+        raise ParameterError(
+            f"{where}: unknown parameter {unknown[0]!r}; its parameters are "
+            f"{', '.join(sorted(known))}"
+        )
     values: dict[str, Any] = {}
+    for spec in specs:
+        value = _coerce(where, spec, given.get(spec.name))
+        if spec.check is not None:
+            problem = spec.check(value)
+            if problem:
+                raise ParameterError(f"{where}: parameter {spec.name!r} = {value!r}: {problem}")
+        values[spec.name] = value
+    return values
+
+
+def declare_parameters(node: Node, specs: list[Param]) -> dict[str, Any]:
+    """Declare ``specs`` on ``node`` (read-only) and return their validated values by name;
+    parameters given to the node that it does not declare are an error."""
+    given = {name: None for name in getattr(node, "_parameter_overrides", {})}
     for spec in specs:
         descriptor = ParameterDescriptor(
             description=spec.description, read_only=True, dynamic_typing=True
         )
-        raw = node.declare_parameter(spec.name, None, descriptor).value
-        value = _coerce(node, spec, raw)
-        if spec.check is not None:
-            problem = spec.check(value)
-            if problem:
-                raise ParameterError(
-                    f"node {node.get_name()}: parameter {spec.name!r} = {value!r}: {problem}"
-                )
-        values[spec.name] = value
-    known = {spec.name for spec in specs} | {"use_sim_time"}
-    unknown = sorted(set(getattr(node, "_parameter_overrides", {})) - known)
-    if unknown:  # a typo must not run at the default
-        raise ParameterError(
-            f"node {node.get_name()}: unknown parameter {unknown[0]!r}; its parameters are "
-            f"{', '.join(sorted(known - {'use_sim_time'}))}"
-        )
-    return values
+        given[spec.name] = node.declare_parameter(spec.name, None, descriptor).value
+    return validate_parameters(f"node {node.get_name()}", specs, given)
 
 
 def car_kinds() -> str:

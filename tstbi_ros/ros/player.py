@@ -57,6 +57,7 @@ PARAMS = [
 class PlayerNode(StreamWorker, Node):
     """Plays ``bag`` once in a worker thread; ``finished`` is set when it is done."""
 
+    PARAMETERS = PARAMS  # what it declares (the launcher checks launch files with it)
     # Reliable writers heartbeat every 10 ms (Fast DDS default 3 s): an acknowledgement wait
     # then ends as soon as the readers hold the batch, not at the next 3 s heartbeat.
 

@@ -78,6 +78,8 @@ def reliable(depth: int) -> QoSProfile:
 class ProbeSourceNode(StreamWorker, Node):
     """Publishes ``count`` blocks per topic at ``rate_hz``, paced on a monotonic clock."""
 
+    PARAMETERS = SOURCE_PARAMS  # what it declares (the launcher checks launch files with it)
+
     def __init__(self, node_name: str = "probe_source", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self.params = declare_parameters(self, SOURCE_PARAMS)
@@ -138,6 +140,8 @@ class ProbeSourceNode(StreamWorker, Node):
 
 class ProbeSinkNode(Node):
     """Counts GroundMotion messages per topic and the publish-to-receive latency."""
+
+    PARAMETERS = SINK_PARAMS  # what it declares (the launcher checks launch files with it)
 
     def __init__(self, node_name: str = "probe_sink", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

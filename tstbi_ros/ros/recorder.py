@@ -58,6 +58,8 @@ PARAMS = [
 class RecorderNode(Node):
     """Records topics into ``output`` (a rosbag2 folder); closes the bag on destroy."""
 
+    PARAMETERS = PARAMS  # what it declares (the launcher checks launch files with it)
+
     def __init__(self, node_name: str = "recorder", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         self.params = declare_parameters(self, PARAMS)

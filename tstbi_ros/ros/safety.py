@@ -106,6 +106,8 @@ POSITION_TOLERANCE_M = 5.0  # a TrainState further than this from its own kinema
 
 
 class SafetyNode(Node):
+    PARAMETERS = PARAMS  # what it declares (the launcher checks launch files with it)
+
     REALTIME_PRIORITY = 10  # below the simulator it waits for; its look-ahead runs SCHED_IDLE
 
     def __init__(self, node_name: str = "safety", **kwargs) -> None:

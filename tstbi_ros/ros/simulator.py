@@ -64,6 +64,8 @@ RELIABLE_DEEP = QoSProfile(
 
 
 class SimulatorNode(Node):
+    PARAMETERS = PARAMS  # what it declares (the launcher checks launch files with it)
+
     REALTIME_PRIORITY = 20  # see nodes.raise_priority: the model keeps pace with the samples
 
     def __init__(self, node_name: str = "simulator", **kwargs) -> None:

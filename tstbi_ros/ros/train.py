@@ -39,6 +39,7 @@ PARAMS = [
 
 
 class TrainNode(Node):
+    PARAMETERS = PARAMS  # what it declares (the launcher checks launch files with it)
 
     def __init__(self, node_name: str = "train", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
