@@ -362,3 +362,28 @@ def test_a_station_resuming_after_silence_is_readmitted_by_the_safety_node(spawn
     # as out of order would stay silent, and CAUTION, for good)
     back = feeder.wait_for(lambda a: a.level == 0 and a.sequence > degraded[0].sequence)
     assert back.reason == "all indices within limits"
+
+
+def _packets_off_loopback() -> int:
+    """Packets sent and received on every interface but the loopback (/proc/net/dev)."""
+    total = 0
+    for line in open("/proc/net/dev").read().splitlines()[2:]:
+        name, data = line.split(":", 1)
+        if name.strip() != "lo":
+            fields = data.split()
+            total += int(fields[1]) + int(fields[9])  # rx packets, tx packets
+    return total
+
+
+def test_no_packet_leaves_the_loopback_while_nodes_talk(spawn):
+    deltas = []
+    for attempt in range(2):  # a second try only if something else on the machine sent
+        before = _packets_off_loopback()
+        sink = spawn("node", "probe_sink", "--ros-args", "-p", "expect:=400")
+        wait_for_text(sink, "listening", timeout=30)
+        source = spawn("node", "probe_source", "--ros-args", "-p", "count:=400")
+        assert source.wait(60) == 0 and sink.wait(60) == 0, sink.output()
+        deltas.append(_packets_off_loopback() - before)
+        if deltas[-1] == 0:
+            break
+    assert min(deltas) == 0, deltas
