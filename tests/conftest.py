@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-from tstbi_ros.ros.env import ensure_localhost_discovery  # noqa: E402
+from tstbi_ros.ros.env import ensure_localhost_discovery
 
 ensure_localhost_discovery()  # and the loopback-only Fast DDS profile, for every process
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")

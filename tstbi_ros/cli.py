@@ -37,9 +37,7 @@ def _cmd_node(ns: argparse.Namespace, extra: list[str]) -> int:
 def _cmd_launch(ns: argparse.Namespace, extra: list[str]) -> int:
     from tstbi_ros.ros.launch_config import LaunchConfigError, load_launch_config
     from tstbi_ros.ros.launcher import Launcher, run_single_process
-    from tstbi_ros.ros.nodes import NODE_KINDS
-
-    from tstbi_ros.ros.nodes import node_class
+    from tstbi_ros.ros.nodes import NODE_KINDS, node_class
     from tstbi_ros.ros.params import ParameterError, validate_parameters
 
     try:

@@ -231,11 +231,10 @@ def run_pipeline(
     out.mkdir(parents=True, exist_ok=True)
     if record is None and pga_g is None:
         pga_g = 0.3
-    from tstbi_ros.groundmotion.scenario import load_scenario
-    from tstbi_ros.model.run import default_modal
-
     from tstbi_ros.datafiles import DataFileError
     from tstbi_ros.groundmotion.errors import GroundMotionError
+    from tstbi_ros.groundmotion.scenario import load_scenario
+    from tstbi_ros.model.run import default_modal
 
     scenario = write_scenario(out, record, pga_g, base=scenario_name)
     try:  # the record is read here, before any node starts: a bad file is said at once

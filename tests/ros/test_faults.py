@@ -12,6 +12,7 @@ import re
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 from conftest import read_messages, tstbi, wait_for_text
@@ -95,7 +96,12 @@ def test_malformed_messages_are_counted_and_never_kill_the_nodes(spawn, feeder):
 
     proc = safety(spawn)
     sim = spawn(
-        "node", "simulator", "--ros-args", "-p", "cars:=[\"trailer\"]", "-p",
+        "node",
+        "simulator",
+        "--ros-args",
+        "-p",
+        'cars:=["trailer"]',
+        "-p",
         "response_topic:=/sim_response",
     )
     wait_for_text(sim, "responses every", timeout=120)
@@ -216,7 +222,9 @@ def test_receiving_sockets_are_on_the_loopback_only(spawn):
     ss = subprocess.run(["ss", "-uanp"], capture_output=True, text=True, check=True).stdout
     mine = [ln.split() for ln in ss.splitlines() if f"pid={proc.p.pid}," in ln]
     assert mine, ss
-    low, _high = (int(v) for v in open("/proc/sys/net/ipv4/ip_local_port_range").read().split())
+    low, _high = (
+        int(v) for v in Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()
+    )
     for cols in mine:
         addr, port = cols[3].rsplit(":", 1)
         if addr != "127.0.0.1":
@@ -226,15 +234,28 @@ def test_receiving_sockets_are_on_the_loopback_only(spawn):
             assert int(port) >= low, cols
 
 
-@pytest.mark.parametrize("kind", ["ground_motion", "safety", "train", "recorder", "simulator"])
+@pytest.mark.parametrize(
+    "kind", ["ground_motion", "safety", "train", "recorder", "simulator", "player"]
+)
 def test_every_node_honours_sigterm_within_one_second(spawn, tmp_path, kind):
-    args = {"recorder": ["-p", f"output:={json.dumps(str(tmp_path / 'bag'))}"]}
+    args = {
+        "recorder": ["-p", f"output:={json.dumps(str(tmp_path / 'bag'))}"],
+        "player": [
+            "-p",
+            f"bag:={json.dumps(str(_truncated_bag(tmp_path / 'play', truncate=False)))}",
+            "-p",
+            "rate:=0.01",
+            "-p",
+            "wait_for_subscribers_s:=0.0",
+        ],
+    }
     ready = {
         "ground_motion": "wave passage",
         "safety": "until the pipeline is healthy",
         "train": "braking",
         "recorder": "recording",
         "simulator": "responses every",
+        "player": "playing anyway",
     }
     proc = spawn("node", kind, "--ros-args", *args.get(kind, []))
     wait_for_text(proc, ready[kind], timeout=120)
@@ -290,7 +311,7 @@ def _obspy_test_knet():
     return files("obspy") / "io" / "nied" / "tests" / "data" / "test.knet"
 
 
-def _truncated_bag(path):
+def _truncated_bag(path, truncate: bool = True):
     """A bag of 300 GroundMotion messages whose MCAP file lost its second half (a crash)."""
     from rclpy.serialization import serialize_message
     from tstbi_msgs.msg import GroundMotion
@@ -304,8 +325,9 @@ def _truncated_bag(path):
             m = GroundMotion(station_id="S", sample_rate_hz=200.0, first_sample_index=10 * k)
             m.accel_x = m.accel_y = m.accel_z = [0.01 * k] * 10
             writer.write("/gm", serialize_message(m), 1_000_000_000 + 5_000_000 * k)
-    mcap = path / f"{path.name}_0.mcap"
-    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    if truncate:
+        mcap = path / f"{path.name}_0.mcap"
+        mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
     return path
 
 
@@ -334,11 +356,12 @@ def test_the_pipeline_after_its_recorder_is_killed(tmp_path):
     log = "".join(lines)
     assert code == 1, log[-3000:]
     assert "[launch] node recorder was killed by SIGKILL" in log
-    assert re.search(r"recorder recorder died: bag \S+ reindexed \(\d+ messages\)", log), log[-2000:]
+    assert re.search(r"recorder recorder died: bag \S+ reindexed \(\d+ messages\)", log), log[
+        -2000:
+    ]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["run_ok"] is False and summary["failure"]["node"] == "recorder"
     assert read_messages(out / "bag", "/speed_advisory")  # what it had recorded is kept
-
 
 
 def test_a_station_resuming_after_silence_is_readmitted_by_the_safety_node(spawn, feeder):
@@ -367,7 +390,7 @@ def test_a_station_resuming_after_silence_is_readmitted_by_the_safety_node(spawn
 def _packets_off_loopback() -> int:
     """Packets sent and received on every interface but the loopback (/proc/net/dev)."""
     total = 0
-    for line in open("/proc/net/dev").read().splitlines()[2:]:
+    for line in Path("/proc/net/dev").read_text().splitlines()[2:]:
         name, data = line.split(":", 1)
         if name.strip() != "lo":
             fields = data.split()

@@ -19,7 +19,6 @@ from tstbi_ros.groundmotion.blockcheck import INVALID, MALFORMED, OK, check_bloc
 from tstbi_ros.groundmotion.record import QUALITY_OK
 from tstbi_ros.groundmotion.sequencer import BlockSequencer, Run
 
-
 LATE = "late"
 
 

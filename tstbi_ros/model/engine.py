@@ -73,7 +73,9 @@ class StreamingSupportMotion:
         self.n_supports = n_supports
         self.station_of_support = station_of_support
         self._sos = signal.butter(2, highpass_hz, "highpass", fs=sample_rate_hz, output="sos")
-        self._zi = [np.zeros((self._sos.shape[0], 2, 2)) for _ in range(n_stations)]  # [sec, state, y|z]
+        self._zi = [
+            np.zeros((self._sos.shape[0], 2, 2)) for _ in range(n_stations)
+        ]  # [sec, state, y|z]
         self._base = [0] * n_stations  # sample index of the first record kept
         self._rec: list[list[np.ndarray]] = [[] for _ in range(n_stations)]  # [a y, a z, v.., u..]
         self._last = [None] * n_stations

@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import EarthquakeAlert, GroundMotion
@@ -171,19 +170,10 @@ class GroundMotionNode(StreamWorker, Node):
             if not p["realtime"]:
                 since_ack += 1
                 if since_ack >= p["ack_batch"]:
-                    self._wait_acked(30.0)
+                    self.wait_acked([self.pub], 30.0)
                     since_ack = 0
-        self._wait_acked(30.0)
+        self.wait_acked([self.pub], 30.0)
         self.get_logger().info(self._summary())
-
-    def _wait_acked(self, timeout_s: float) -> bool:
-        """Wait for the subscribers' acknowledgements in short slices, so that a stop
-        request (SIGINT/SIGTERM) is honoured at once."""
-        deadline = time.monotonic() + timeout_s
-        while not self._stop.is_set() and time.monotonic() < deadline:
-            if self.pub.wait_for_all_acked(Duration(seconds=0.05)):
-                return True
-        return False
 
     def report(self) -> dict:
         late = np.asarray(self.lateness_s) * 1e3

@@ -50,8 +50,7 @@ def _coerce(where: str, spec: Param, value: Any) -> Any:
     article = "an" if kind[0] in "aeiou" else "a"
     hint = f" ({spec.hint()})" if spec.hint else ""
     bad = ParameterError(
-        f"{where}: parameter {spec.name!r} = {value!r} is not {article} {kind}"
-        f"{hint}"
+        f"{where}: parameter {spec.name!r} = {value!r} is not {article} {kind}{hint}"
     )
     if value is None:
         return spec.default
@@ -66,9 +65,7 @@ def _coerce(where: str, spec: Param, value: Any) -> Any:
             raise bad
         value = float(value)
         if not math.isfinite(value):
-            raise ParameterError(
-                f"{where}: parameter {spec.name!r} = {value!r} is not finite"
-            )
+            raise ParameterError(f"{where}: parameter {spec.name!r} = {value!r} is not finite")
     elif kind == "string":
         if not isinstance(value, str):
             raise bad

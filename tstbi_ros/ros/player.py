@@ -12,7 +12,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -84,10 +83,14 @@ class PlayerNode(StreamWorker, Node):
         self.start_stream("player")
 
     def _wait_acked(self) -> None:
-        timeout = Duration(seconds=self.params["ack_timeout_s"])
-        for topic, pub in self.publishers_by_topic.items():
-            if pub.get_subscription_count() and not pub.wait_for_all_acked(timeout):
-                self.get_logger().warning(f"{topic}: not all messages acknowledged in time")
+        late = self.wait_acked(
+            list(self.publishers_by_topic.values()), self.params["ack_timeout_s"]
+        )
+        for pub in late:
+            if not self._stop.is_set():
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not all messages acknowledged in time"
+                )
 
     def _stream(self) -> None:
         if not wait_for_subscribers(

@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import GroundMotion
@@ -49,9 +48,7 @@ SOURCE_PARAMS = [
     Param(
         "wait_timeout_s", 10.0, "give up waiting for subscribers after this long (s)", non_negative
     ),
-    Param(
-        "depth", 1000, "publisher history depth", lambda v: None if v >= 1 else "must be >= 1"
-    ),
+    Param("depth", 1000, "publisher history depth", lambda v: None if v >= 1 else "must be >= 1"),
 ]
 
 SINK_PARAMS = [
@@ -130,8 +127,7 @@ class ProbeSourceNode(StreamWorker, Node):
                 pub.publish(msg)
                 self.published += 1
             k += 1
-        for pub in self.pubs:
-            pub.wait_for_all_acked(Duration(seconds=10.0))
+        self.wait_acked(self.pubs, 10.0)
 
     def destroy_node(self) -> None:
         self.stop_stream()

@@ -125,9 +125,7 @@ class RecorderNode(Node):
                 self._callback_for(topic),
                 profile,
                 raw=True,
-                event_callbacks=SubscriptionEventCallbacks(
-                    message_lost=self._on_lost_for(topic)
-                ),
+                event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_lost_for(topic)),
             )
             self.get_logger().info(f"subscribed {topic} [{type_name}]")
 

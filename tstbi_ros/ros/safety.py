@@ -429,9 +429,7 @@ class SafetyNode(Node):
             streams_ended=gm_seen and len(self.gm_ended) == self.n_stations,
             ground_motion_problems=tuple(
                 f"{sid}: {why}"
-                for sid, why in sorted(
-                    self.records.problems(fs.ground_motion_timeout_s).items()
-                )
+                for sid, why in sorted(self.records.problems(fs.ground_motion_timeout_s).items())
                 if sid not in self.gm_ended
             ),
             train_state_seen=train_seen,

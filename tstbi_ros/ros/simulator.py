@@ -24,7 +24,7 @@ from tstbi_msgs.msg import GroundMotion, TrainResponse, TrainState
 
 from tstbi_ros.control.train_state import train_state_problem
 from tstbi_ros.groundmotion.scenario import load_scenario
-from tstbi_ros.model.engine import STATUS_DEGRADED, STATUS_DIVERGED, StreamingEngine
+from tstbi_ros.model.engine import STATUS_DIVERGED, StreamingEngine
 from tstbi_ros.model.irregularity import sample_irregularity
 from tstbi_ros.model.run import default_modal
 from tstbi_ros.model.train import build_consist

@@ -19,8 +19,8 @@ from tstbi_msgs.msg import SpeedAdvisory, TrainResponse, TrainState
 
 from tstbi_ros.control.braking import STOP, BrakingParams, TrainControl
 from tstbi_ros.ros.faults import InputFaults, guarded
-from tstbi_ros.ros.qos import ADVISORY_QOS
 from tstbi_ros.ros.params import Param, declare_parameters, non_negative, positive
+from tstbi_ros.ros.qos import ADVISORY_QOS
 
 PARAMS = [
     Param("train_id", "T1", "train id"),
@@ -35,7 +35,6 @@ PARAMS = [
     Param("response_topic", "/train_response", "TrainResponse topic"),
     Param("train_state_topic", "/train_state", "TrainState topic"),
 ]
-
 
 
 class TrainNode(Node):
@@ -100,10 +99,16 @@ class TrainNode(Node):
             return
         level, target = int(msg.level), float(msg.target_speed_mps)
         problem = ""
-        if level not in (SpeedAdvisory.PROCEED, SpeedAdvisory.CAUTION,
-                         SpeedAdvisory.REDUCE_SPEED, SpeedAdvisory.STOP):
+        if level not in (
+            SpeedAdvisory.PROCEED,
+            SpeedAdvisory.CAUTION,
+            SpeedAdvisory.REDUCE_SPEED,
+            SpeedAdvisory.STOP,
+        ):
             problem = f"unknown level {level}"
-        elif level == SpeedAdvisory.REDUCE_SPEED and not (math.isnan(target) or (math.isfinite(target) and target >= 0)):
+        elif level == SpeedAdvisory.REDUCE_SPEED and not (
+            math.isnan(target) or (math.isfinite(target) and target >= 0)
+        ):
             problem = f"REDUCE_SPEED target {target} m/s is not a speed"
         if problem:
             self.faults.report(self.params["advisory_topic"], msg.train_id or "?", problem)

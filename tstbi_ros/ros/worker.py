@@ -47,6 +47,18 @@ class StreamWorker:
         finally:
             self.finished.set()
 
+    def wait_acked(self, publishers: list, timeout_s: float) -> list:
+        """Wait until every subscriber has acknowledged what ``publishers`` sent, or
+        ``timeout_s``, in 50 ms slices, so that a stop request (SIGINT/SIGTERM) is honoured
+        at once. Returns the publishers not (yet) acknowledged."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        pending = [p for p in publishers if p.get_subscription_count()]
+        while pending and not self._stop.is_set() and time.monotonic() < deadline:
+            pending = [p for p in pending if not p.wait_for_all_acked(Duration(seconds=0.05))]
+        return pending
+
     def stop_stream(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)

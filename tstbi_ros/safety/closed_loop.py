@@ -30,8 +30,8 @@ from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
     AlertSeen,
     alert_arrival_s,
-    assessment_conditions,
     alert_conditions,
+    assessment_conditions,
     index_conditions,
     lookahead_conditions,
     unsafe_reason,
@@ -139,7 +139,12 @@ def run_closed_loop(
                 bridge_end,
             )
             seen = AlertSeen(
-                TRIGGER_NAMES[a.trigger], b.station_id, a.pga_mps2, a.jma_intensity, arrival, t_block
+                TRIGGER_NAMES[a.trigger],
+                b.station_id,
+                a.pga_mps2,
+                a.jma_intensity,
+                arrival,
+                t_block,
             )
             alerts.append((t_block, seen))
         engine.add_block(b.station_id, b.first_sample_index, b.y, b.z)

@@ -80,7 +80,10 @@ def assessment_conditions(
     for a in alerts:
         if lookahead_since_s >= a.received_s:
             continue
-        if math.isfinite(a.arrival_model_s) and model_time_s >= a.arrival_model_s + fs.assessment_s:
+        if (
+            math.isfinite(a.arrival_model_s)
+            and model_time_s >= a.arrival_model_s + fs.assessment_s
+        ):
             continue
         when = (
             f"its motion reaches the bridge at model time {a.arrival_model_s:.2f} s"
@@ -102,9 +105,7 @@ def _fixed(level: int, cause: str, reason: str) -> Condition:
     return Condition(level, level, cause, reason)
 
 
-def _input_lost(
-    h: Health, cause: str, levels: tuple[int, int], text: str
-) -> Condition:
+def _input_lost(h: Health, cause: str, levels: tuple[int, int], text: str) -> Condition:
     """An input lost or not trusted: ``levels`` (normal, during an alert) by the alert."""
     during = " during an earthquake alert" if h.alert_active else ""
     return _fixed(levels[1] if h.alert_active else levels[0], cause, f"{text}{during}")
