@@ -13,7 +13,7 @@ MSGS_SRC := $(wildcard msgs_spec/msg/*.msg msgs_spec/srv/*.srv) \
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 17
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test test-fast lint bench clean
 
 setup: $(STAMPS)/project
 
@@ -37,8 +37,19 @@ $(STAMPS)/project: $(STAMPS)/msgs pyproject.toml
 demo: setup
 	$(BIN)/tstbi demo
 
-test: setup
+# The quality gates: lint (ruff, the rule set in pyproject.toml), formatting, types (mypy on
+# the ROS-free core packages named in pyproject.toml).
+lint: setup
+	$(BIN)/ruff check tstbi_ros tests
+	$(BIN)/ruff format --check tstbi_ros tests
+	$(BIN)/mypy
+
+# CI: the gates, then every test. Daily work: `make test-fast` (no end-to-end runs).
+test: lint
 	$(BIN)/python -m pytest -q
+
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: setup
 	$(BIN)/tstbi bench --transport

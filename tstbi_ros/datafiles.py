@@ -51,10 +51,8 @@ def require(
             return default
         raise DataFileError(f"{where}: missing key {key!r}")
     value = table[key]
-    if (
-        isinstance(value, bool)
-        and kind in (int, float, (int, float))
-        or not isinstance(value, kind)
+    if (isinstance(value, bool) and kind in (int, float, (int, float))) or not isinstance(
+        value, kind
     ):
         names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
         raise DataFileError(f"{where}: {key} = {value!r} is not a {names}")

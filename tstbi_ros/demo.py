@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from tstbi_ros.codes import AlertTrigger
 from tstbi_ros.pipeline import run_pipeline
 
 
@@ -28,16 +29,20 @@ def run_demo(out: Path) -> int:
     )
     for t in reader.topics.values():
         print(f"[demo]   {t.name:<20} {t.type:<32} {t.message_count:>6}")
-    names = {0: "P-wave", 1: "acceleration >= threshold", 2: "JMA intensity >= threshold"}
+    names = {
+        AlertTrigger.P_WAVE: "P-wave",
+        AlertTrigger.ACCEL_THRESHOLD: "acceleration >= threshold",
+        AlertTrigger.INTENSITY: "JMA intensity >= threshold",
+    }
     with AnyReader([bag]) as any_reader:
         epoch = None  # the stream's first sample: record time 0
         gm = [c for c in any_reader.connections if c.topic == "/ground_motion"]
-        for conn, _, raw in any_reader.messages(connections=gm):
+        for conn, _, raw in any_reader.messages(connections=gm) if gm else ():
             m = any_reader.deserialize(raw, conn.msgtype)
             epoch = m.first_sample_time.sec + 1e-9 * m.first_sample_time.nanosec
             break
         conns = [c for c in any_reader.connections if c.topic == "/earthquake_alert"]
-        for conn, _, raw in any_reader.messages(connections=conns):
+        for conn, _, raw in any_reader.messages(connections=conns) if conns else ():
             m = any_reader.deserialize(raw, conn.msgtype)
             t = m.trigger_time.sec + 1e-9 * m.trigger_time.nanosec - (epoch or 0.0)
             print(

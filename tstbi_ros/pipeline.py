@@ -17,6 +17,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.datafiles import load_packaged
 from tstbi_ros.ros.env import ensure_localhost_discovery
 from tstbi_ros.ros.launch_config import LaunchConfig, NodeSpec
@@ -24,7 +25,7 @@ from tstbi_ros.ros.launcher import Launcher
 
 START_M = -5.0
 EXIT_DATA = 3  # as the CLI's: bad input data
-LEVELS = ("PROCEED", "CAUTION", "REDUCE_SPEED", "STOP")
+LEVELS = tuple(level.name for level in AdvisoryLevel)
 
 
 def _toml_value(v) -> str:
@@ -94,7 +95,9 @@ def crossing_setup(scenario, speed_kmh: float) -> Crossing:
     lead_s = 0.0
     if scenario is not None and scenario.wave_delays_s is not None:
         on_bridge = [
-            d for st, d in zip(scenario.stations, scenario.wave_delays_s) if st.chainage_m >= 0
+            d
+            for st, d in zip(scenario.stations, scenario.wave_delays_s, strict=True)
+            if st.chainage_m >= 0
         ]
         lead_s = min(on_bridge) if on_bridge else 0.0
     start = START_M - v * lead_s

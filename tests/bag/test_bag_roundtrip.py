@@ -170,7 +170,7 @@ def test_bad_metadata_names_key(tmp_path):
         "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
     )
     with pytest.raises(
-        BagError, match="metadata.yaml: not a rosbag2 metadata file.*starting_time"
+        BagError, match=r"metadata\.yaml: not a rosbag2 metadata file.*starting_time"
     ):
         BagReader(bag)
 

@@ -47,5 +47,5 @@ def test_field_comments_carry_units():
 
 @pytest.mark.parametrize("bad", ["tstbi_msgs/msg/NoSuchType", "no_such_pkg/msg/X", "bad name"])
 def test_unknown_type_names_it(bad):
-    with pytest.raises(MessageDefinitionError, match="NoSuchType|no_such_pkg|bad name"):
+    with pytest.raises(MessageDefinitionError, match=r"NoSuchType|no_such_pkg|bad name"):
         message_definition(bad)

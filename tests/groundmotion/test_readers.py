@@ -149,7 +149,7 @@ def test_truncated_knet(tmp_path):
     p = write(tmp_path, "cut.knet", "\n".join(lines[: 17 + 100]) + "\n")
     with pytest.raises(RecordError, match="truncated: 800 samples"):
         read_component(p)
-    p = write(tmp_path, "text.knet", "\n".join(lines[:20] + ["  12  x3  4"]) + "\n")
+    p = write(tmp_path, "text.knet", "\n".join([*lines[:20], "  12  x3  4"]) + "\n")
     with pytest.raises(RecordError, match="line 21: not an integer count: 'x3'"):
         read_component(p)
 

@@ -134,8 +134,12 @@ def _feed_from(eng, scenario, t0, t1):
 
 
 def test_invalid_blocks_are_not_integrated_and_degrade_until_the_hold(scenario):
-    nan = lambda y, z: (np.full_like(y, np.nan), z)
-    huge = lambda y, z: (y + 80.0, z)
+    def nan(y, z):
+        return np.full_like(y, np.nan), z
+
+    def huge(y, z):  # 8 g: beyond the physical bound
+        return y + 80.0, z
+
     eng = engine(scenario)
     _feed(eng, scenario, 0.5, bad={("GM00", 30): nan, ("GM08", 50): huge})
     assert eng.status == STATUS_DEGRADED
@@ -143,7 +147,10 @@ def test_invalid_blocks_are_not_integrated_and_degrade_until_the_hold(scenario):
     assert "beyond the physical bound 50 m/s^2" in eng.detail
     assert all(np.isfinite(eng.sim.last.p_n))  # held, never NaN in the model
     zeroed = engine(scenario)  # the same as that station's samples held at zero acceleration
-    zero = lambda y, z: (np.zeros_like(y), np.zeros_like(z))
+
+    def zero(y, z):
+        return np.zeros_like(y), np.zeros_like(z)
+
     _feed(zeroed, scenario, 0.5, bad={("GM00", 30): zero, ("GM08", 50): zero})
     assert np.array_equal(zeroed.sim.last.p_n, eng.sim.last.p_n)
     _feed_from(eng, scenario, 0.5, 2.8)

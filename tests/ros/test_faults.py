@@ -400,7 +400,7 @@ def _packets_off_loopback() -> int:
 
 def test_no_packet_leaves_the_loopback_while_nodes_talk(spawn):
     deltas = []
-    for attempt in range(2):  # a second try only if something else on the machine sent
+    for _ in range(2):  # a second try only if something else on the machine sent
         before = _packets_off_loopback()
         sink = spawn("node", "probe_sink", "--ros-args", "-p", "expect:=400")
         wait_for_text(sink, "listening", timeout=30)

@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from conftest import read_messages, tstbi
+
+pytestmark = pytest.mark.slow  # end to end: `make test`, not `make test-fast`
 
 
 def _run(tmp_path, *args):

@@ -6,7 +6,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 from conftest import read_messages, wait_for_text
+
+pytestmark = pytest.mark.slow  # end to end: `make test`, not `make test-fast`
 
 
 def crossing(tmp_path, spawn, name: str, realtime: bool):

@@ -16,6 +16,8 @@ from tstbi_ros.model.simulation import TrainPath
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.lookahead import BrakingPlan
 
+pytestmark = pytest.mark.slow  # end to end: `make test`, not `make test-fast`
+
 
 def test_braking_plan_is_the_train_nodes_braking():
     """Hold for the delay, brake at a constant rate to the target, hold: position, time and

@@ -25,7 +25,7 @@ def test_default_limits_are_the_seeds():
 def test_unknown_limit_set_and_bad_values_are_named(tmp_path):
     from importlib import resources
 
-    with pytest.raises(SafetyConfigError, match="unknown limit set 'nope'.*default"):
+    with pytest.raises(SafetyConfigError, match=r"unknown limit set 'nope'.*default"):
         load_limit_set("nope")
     text = (resources.files("tstbi_ros") / "data/safety/limits.toml").read_text()
     f = tmp_path / "limits.toml"
@@ -54,7 +54,10 @@ def test_sliding_mean_is_over_distance_travelled():
     # 0.5 m between samples: the window holds the newest sample and those < 2 m behind it
     xs = np.arange(10) * 0.5
     vals = np.array([0, 0, 0, 0, 4.0, 0, 0, 0, 0, 0])
-    out = [float(ev.update(0.01 * i, x, [v])[0]) for i, (x, v) in enumerate(zip(xs, vals))]
+    out = [
+        float(ev.update(0.01 * i, x, [v])[0])
+        for i, (x, v) in enumerate(zip(xs, vals, strict=True))
+    ]
     assert out[4] == pytest.approx(1.0)  # 4 samples in (x - 2, x]: 0, 0, 0, 4
     assert out[7] == pytest.approx(1.0) and out[8] == 0.0
     # a standing train: the window is capped in time (1 s), not grown for ever
@@ -85,7 +88,7 @@ def test_lowpass_passes_slow_and_removes_fast():
     ev = Evaluator(rule, 1)
     ev.update(0.0, 0.0, [0.0])
     ev.update(0.005, 0.0, [0.0])
-    with pytest.raises(IrregularSamplingError, match="designed for 5.000 ms"):
+    with pytest.raises(IrregularSamplingError, match=r"designed for 5\.000 ms"):
         ev.update(0.02, 0.0, [0.0])
 
 

@@ -21,7 +21,7 @@ def _narrowband(sigma, f_hz, seconds, fs=200.0, seed=0):
 def test_estimates_of_a_stationary_process():
     t, x = _narrowband(0.1, 5.0, 60.0)
     fp = FirstPassage(1, tau_s=20.0)
-    for ti, xi in zip(t, x):
+    for ti, xi in zip(t, x, strict=True):
         fp.update(ti, np.array([xi]))
     assert fp.std[0] == pytest.approx(0.1, rel=0.15)
     assert fp.nu0[0] == pytest.approx(5.0, rel=0.15)  # mean up-crossings of a 5 Hz process
@@ -33,7 +33,7 @@ def test_reliability_against_counted_first_passages():
     process, would be too pessimistic: the estimate must lie between the two)."""
     t, x = _narrowband(1.0, 3.0, 3000.0, seed=3)
     fp = FirstPassage(1, tau_s=1e6)  # the whole record
-    for ti, xi in zip(t, x):
+    for ti, xi in zip(t, x, strict=True):
         fp.update(ti, np.array([xi]))
     b, seg = 2.5, 5.0
     n = int(seg * 200)
@@ -51,7 +51,7 @@ def test_reliability_is_unknown_first_and_falls_with_sigma():
     assert math.isnan(fp.reliability(np.ones(2), -np.ones(2), 5.0)[0])
     t, small = _narrowband(0.1, 4.0, 5.0)
     _, big = _narrowband(0.4, 4.0, 5.0, seed=1)
-    for ti, a, b in zip(t[1:], small[1:], big[1:]):
+    for ti, a, b in zip(t[1:], small[1:], big[1:], strict=True):
         fp.update(ti, np.array([a, b]))
     _, per = fp.reliability(np.ones(2), -np.ones(2), 5.0)
     assert per[0] > 0.999 and per[1] < per[0]

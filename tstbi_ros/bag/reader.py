@@ -156,7 +156,7 @@ class BagReader:
                     f"{path}: corrupt MCAP data near byte offset {stream.tell()}: "
                     f"{type(exc).__name__}: {exc}"
                 ) from None
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 # zstd/lz4 decompression errors have no common base
                 raise BagError(
                     f"{path}: corrupt MCAP data near byte offset {stream.tell()}: "

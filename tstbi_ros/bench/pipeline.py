@@ -61,7 +61,8 @@ def run_pipeline_bench(
         print(
             f"  block published -> safety decision published ({full['decisions']} decisions): "
             f"p50 {full['decision_latency_p50_ms']:.2f} ms, p99 "
-            f"{full['decision_latency_p99_ms']:.2f} ms, max {full['decision_latency_max_ms']:.2f} ms"
+            f"{full['decision_latency_p99_ms']:.2f} ms, "
+            f"max {full['decision_latency_max_ms']:.2f} ms"
         )
     if full.get("response_to_decision_p50_ms") is not None:
         print(

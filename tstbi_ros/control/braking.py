@@ -15,7 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-PROCEED, CAUTION, REDUCE_SPEED, STOP = 0, 1, 2, 3
+from tstbi_ros.codes import AdvisoryLevel
+
+PROCEED, CAUTION, REDUCE_SPEED, STOP = AdvisoryLevel
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,7 @@ class TrainControl:
         REDUCE_SPEED target does not: the brakes are already applied)."""
         if level != self.level:
             self._since = max(t_s, self.t)
-        self.level, self.target = level, target_speed_mps
+        self.level, self.target = AdvisoryLevel(level), target_speed_mps
 
     def _decel(self, t: float) -> float:
         if self.p.open_loop or t < self._since + self.p.delay_s:

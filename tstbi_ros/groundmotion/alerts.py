@@ -19,12 +19,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tstbi_ros.codes import AlertTrigger
 from tstbi_ros.datafiles import load_packaged, reject_unknown, require
 from tstbi_ros.groundmotion.intensity import jma_intensity
 
-TRIGGER_P_WAVE = 0
-TRIGGER_ACCEL_THRESHOLD = 1
-TRIGGER_INTENSITY = 2
+TRIGGER_P_WAVE, TRIGGER_ACCEL_THRESHOLD, TRIGGER_INTENSITY = AlertTrigger
 
 
 @dataclass(frozen=True)

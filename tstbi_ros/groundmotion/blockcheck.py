@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tstbi_ros.codes import Quality
 from tstbi_ros.groundmotion.record import QUALITY_CLIPPED, QUALITY_GAP, QUALITY_INVALID, QUALITY_OK
 
 # Largest |acceleration| accepted as a measurement (m/s^2), about 5.1 g. The largest peak
@@ -95,6 +96,6 @@ def check_block(
     if quality not in _FLAG_NAMES and quality != QUALITY_OK:
         return BlockVerdict(INVALID, f"unknown quality code {quality}", n)
     if quality != QUALITY_OK:
-        name = _FLAG_NAMES[quality]
+        name = _FLAG_NAMES[Quality(quality)]
         return BlockVerdict(DEGRADED, f"flagged {name}: {quality_detail or 'no detail'}", n)
     return BlockVerdict(OK, "", n)

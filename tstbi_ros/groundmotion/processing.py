@@ -88,7 +88,7 @@ def scale_to_pga(
         motion.z * k,
         motion.sources,
         motion.quality,
-        motion.notes + (f"scaled x{k:.4g} to PGA {pga_mps2:.4g} m/s^2",),
+        (*motion.notes, f"scaled x{k:.4g} to PGA {pga_mps2:.4g} m/s^2"),
     )
 
 
@@ -104,10 +104,12 @@ def scale_components(
     return StationMotion(
         motion.station,
         motion.dt_s,
-        *out,
+        out[0],
+        out[1],
+        out[2],
         motion.sources,
         motion.quality,
-        motion.notes + (f"component peaks scaled to {peaks_mps2} m/s^2",),
+        (*motion.notes, f"component peaks scaled to {peaks_mps2} m/s^2"),
     )
 
 
@@ -117,22 +119,24 @@ def rotate_to_line(
     """Horizontal components at azimuths a1, a2 (orthogonal) into the line frame whose +x points
     at ``line_azimuth_deg`` (clockwise from north) and +y 90 deg to its left:
     x = sum a_i cos(az_i - th), y = -sum a_i sin(az_i - th)."""
+    azimuths = []
     for c in (h1, h2):
         if c.azimuth_deg is None:
             raise GroundMotionError(
                 f"{c.source}: component {c.component!r} has no known "
                 "azimuth; cannot rotate it into the line frame"
             )
-    diff = (h1.azimuth_deg - h2.azimuth_deg) % 180.0
+        azimuths.append(c.azimuth_deg)
+    diff = (azimuths[0] - azimuths[1]) % 180.0
     if abs(diff - 90.0) > 1.0:
         raise GroundMotionError(
-            f"{h1.source}, {h2.source}: horizontal azimuths {h1.azimuth_deg:g} and "
-            f"{h2.azimuth_deg:g} deg are not orthogonal"
+            f"{h1.source}, {h2.source}: horizontal azimuths {azimuths[0]:g} and "
+            f"{azimuths[1]:g} deg are not orthogonal"
         )
     x = np.zeros(h1.n)
     y = np.zeros(h1.n)
-    for c in (h1, h2):
-        th = math.radians(c.azimuth_deg - line_azimuth_deg)
+    for c, azimuth in zip((h1, h2), azimuths, strict=True):
+        th = math.radians(azimuth - line_azimuth_deg)
         x += c.accel_mps2 * math.cos(th)
         y -= c.accel_mps2 * math.sin(th)
     return x, y

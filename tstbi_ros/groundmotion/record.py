@@ -9,13 +9,14 @@ from datetime import datetime
 import numpy as np
 import numpy.typing as npt
 
+from tstbi_ros.codes import Quality
 from tstbi_ros.groundmotion.errors import GroundMotionError
 
 # Per-sample quality, as in GroundMotion.quality.
-QUALITY_OK = 0
-QUALITY_GAP = 1
-QUALITY_CLIPPED = 2
-QUALITY_INVALID = 3
+QUALITY_OK, QUALITY_GAP, QUALITY_CLIPPED, QUALITY_INVALID = Quality
+
+
+_NO_FLAGS = np.zeros(0, np.uint8)  # "not given": every sample OK
 
 
 def _frozen(values: npt.ArrayLike, dtype=np.float64) -> np.ndarray:
@@ -42,11 +43,13 @@ class Component:
     start_time: datetime | None = None
     azimuth_deg: float | None = None
     vertical: bool = False
-    quality: np.ndarray = field(default=None)  # type: ignore[assignment]
+    quality: np.ndarray = field(default_factory=lambda: _NO_FLAGS)  # zeros after __post_init__
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "accel_mps2", _frozen(self.accel_mps2))
-        q = np.zeros(self.accel_mps2.shape, np.uint8) if self.quality is None else self.quality
+        q = self.quality
+        if q is None or q is _NO_FLAGS:
+            q = np.zeros(self.accel_mps2.shape, np.uint8)
         object.__setattr__(self, "quality", _frozen(q, np.uint8))
         if not (math.isfinite(self.dt_s) and self.dt_s > 0):
             raise GroundMotionError(
@@ -81,7 +84,10 @@ class Component:
         from dataclasses import replace
 
         return replace(
-            self, accel_mps2=accel_mps2, dt_s=self.dt_s if dt_s is None else dt_s, quality=quality
+            self,
+            accel_mps2=np.asarray(accel_mps2, dtype=float),
+            dt_s=self.dt_s if dt_s is None else dt_s,
+            quality=_NO_FLAGS if quality is None else np.asarray(quality, dtype=np.uint8),
         )
 
 
@@ -96,7 +102,7 @@ class StationMotion:
     y: np.ndarray
     z: np.ndarray
     sources: tuple[str, ...] = ()
-    quality: np.ndarray = field(default=None)  # type: ignore[assignment]
+    quality: np.ndarray = field(default_factory=lambda: _NO_FLAGS)  # zeros after __post_init__
     notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -107,7 +113,9 @@ class StationMotion:
                 f"station {self.station}: components differ in length: "
                 f"x {self.x.size}, y {self.y.size}, z {self.z.size} samples"
             )
-        q = np.zeros(self.x.shape, np.uint8) if self.quality is None else self.quality
+        q = self.quality
+        if q is None or q is _NO_FLAGS:
+            q = np.zeros(self.x.shape, np.uint8)
         object.__setattr__(self, "quality", _frozen(q, np.uint8))
 
     @property

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from tstbi_ros.codes import Quality
 from tstbi_ros.datafiles import DataFileError, load_packaged, load_toml, reject_unknown, require
 from tstbi_ros.groundmotion.embedded import embedded_files
 from tstbi_ros.groundmotion.errors import GroundMotionError
@@ -255,13 +256,22 @@ def build_scenario(
                 else np.pad(samples, (0, n_total - lead - ref.n))
             )
             full = np.concatenate([np.zeros(lead), shifted])
-            full[quality != 0] = np.nan
+            full[quality != Quality.OK] = np.nan
             comps.append(full)
         out.append(
             StationStream(
                 sid,
                 chainages[k],
-                StationMotion(sid, dt, *comps, ref.sources, quality=quality, notes=tuple(notes)),
+                StationMotion(
+                    sid,
+                    dt,
+                    comps[0],
+                    comps[1],
+                    comps[2],
+                    ref.sources,
+                    quality=quality,
+                    notes=tuple(notes),
+                ),
             )
         )
     for i, st in enumerate(stations):  # stations with a motion of their own
@@ -280,7 +290,16 @@ def build_scenario(
         out[i] = StationStream(
             ids[i],
             chainages[i],
-            StationMotion(ids[i], dt, *comps, own.sources, quality=own_quality, notes=own.notes),
+            StationMotion(
+                ids[i],
+                dt,
+                comps[0],
+                comps[1],
+                comps[2],
+                own.sources,
+                quality=own_quality,
+                notes=own.notes,
+            ),
         )
         notes.append(f"station {ids[i]}: own motion ({'; '.join(own.notes) or own.sources[0]})")
     shared = kind == "wave_passage" and not any("source" in st for st in stations)

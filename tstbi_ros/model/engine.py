@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from tstbi_ros.codes import ResponseStatus
 from tstbi_ros.groundmotion.record import QUALITY_OK
 from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput
 from tstbi_ros.model.irregularity import TrackIrregularity
@@ -36,7 +37,7 @@ from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.simulation import DivergedError, Simulation, StepOutput, TrainPath
 from tstbi_ros.model.train import Consist
 
-STATUS_OK, STATUS_DEGRADED, STATUS_DIVERGED = 0, 1, 2
+STATUS_OK, STATUS_DEGRADED, STATUS_DIVERGED = ResponseStatus
 
 
 @dataclass

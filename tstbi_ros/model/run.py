@@ -117,7 +117,7 @@ def default_modal(
         try:
             with open(cache, "rb") as f:
                 modal = pickle.load(f)
-        except Exception:  # a truncated or foreign file: build anew  # noqa: BLE001
+        except Exception:  # a truncated or foreign file: build anew
             modal = None
     if not isinstance(modal, ModalStructure):
         track = load_track(track_file)

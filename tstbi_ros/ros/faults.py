@@ -42,13 +42,13 @@ def guarded(node, topic: str, callback: Callable) -> Callable:
     def run(*args):
         try:
             callback(*args)
-        except Exception as exc:  # noqa: BLE001 - every unexpected fault ends fail-safe
+        except Exception as exc:
             if getattr(node, "error", None) is not None:
                 return
             text = f"unexpected {type(exc).__name__} in the {topic} callback: {exc}"
             try:
                 node.fail_safe(text)
-            except Exception as inner:  # noqa: BLE001 - the failure itself is reported below
+            except Exception as inner:
                 text += f" (and the fail-safe output failed: {inner})"
             node.error = CallbackError(text)
 

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import EarthquakeAlert, GroundMotion
 
+from tstbi_ros.codes import AlertTrigger
 from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
 from tstbi_ros.groundmotion.scenario import load_scenario
 from tstbi_ros.groundmotion.stream import blocks, due_time_s
@@ -122,7 +123,7 @@ class GroundMotionNode(StreamWorker, Node):
             self.alerts_sent += 1
             self.get_logger().warning(
                 f"EARTHQUAKE ALERT {block.station_id}: trigger {alert.trigger} "
-                f"(0 P-wave, 1 acceleration, 2 intensity), PGA {alert.pga_mps2:.3f} m/s^2, "
+                f"({AlertTrigger(alert.trigger).key}), PGA {alert.pga_mps2:.3f} m/s^2, "
                 f"JMA {alert.jma_intensity:.2f}"
             )
 

@@ -15,6 +15,7 @@ if the launcher itself dies.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -133,7 +134,7 @@ class Launcher:
             text=True,
             bufsize=1,
             start_new_session=True,
-            preexec_fn=_die_with_parent,  # noqa: PLW1509 (one prctl call, no import or lock)
+            preexec_fn=_die_with_parent,
         )
         forwarder = threading.Thread(
             target=self._forward, args=(spec.name, process.stdout, spec.kind), daemon=True
@@ -171,10 +172,8 @@ class Launcher:
                 if child.process.poll() is None:
                     if sig is not signal.SIGINT:
                         self._print(f"[launch] {child.spec.name} did not stop: {sig.name}")
-                    try:
+                    with contextlib.suppress(ProcessLookupError):
                         child.process.send_signal(sig)
-                    except ProcessLookupError:
-                        pass
             deadline = time.monotonic() + wait_s
             t_sig = time.monotonic()
             while time.monotonic() < deadline and any(c.process.poll() is None for c in running):
@@ -221,7 +220,7 @@ class Launcher:
                     f"[launch] recorder {c.spec.name} died: bag {output} reindexed "
                     f"({reader.message_count} messages)"
                 )
-            except Exception as exc:  # noqa: BLE001 - said with the command that would do it
+            except Exception as exc:
                 self._print(
                     f"[launch] recorder {c.spec.name} died and its bag could not be "
                     f"reindexed here ({exc}); run: tstbi bag reindex {output}"
@@ -325,7 +324,7 @@ def run_single_process(config: LaunchConfig) -> int:
                         parameter_overrides=overrides,
                     )
                 )
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 print(
                     f"[launch] node {spec.name} ({spec.kind}) failed to start: {exc}",
                     file=sys.stderr,

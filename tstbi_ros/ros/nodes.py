@@ -90,7 +90,7 @@ def spin_nodes(nodes: list, executor, required: list | None = None) -> int:
                 break
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         # a callback raised: this node failed; its fail-safe output first, then exit 1
         if not rclpy.ok():  # ... unless the context was being shut down (SIGINT/SIGTERM):
             return EXIT_OK  # rclpy can raise from a half-destroyed entity then; a stop
@@ -99,7 +99,7 @@ def spin_nodes(nodes: list, executor, required: list | None = None) -> int:
             if hasattr(node, "fail_safe"):
                 try:
                     node.fail_safe(text)
-                except Exception as inner:  # noqa: BLE001 - reported with the failure
+                except Exception as inner:
                     text += f" (fail-safe output failed: {inner})"
         _log_error(text)
         return EXIT_FAILED
@@ -183,7 +183,7 @@ def run_node(kind: str, argv: list[str]) -> int:
         except ParameterError as exc:
             _log_error(str(exc))
             return EXIT_USAGE
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             # bad input found at start-up: a bag, a file, a type
             _log_error(f"node {kind}: {exc}")
             return EXIT_USAGE

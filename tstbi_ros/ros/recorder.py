@@ -107,7 +107,7 @@ class RecorderNode(Node):
             try:
                 msgdef = message_definition(type_name)
                 cls = message_class(type_name)
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 # unknown type: say so once, keep recording the rest
                 self.get_logger().error(f"cannot record {topic}: {exc}")
                 self._recorded[topic] = None

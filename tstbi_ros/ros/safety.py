@@ -400,9 +400,8 @@ class SafetyNode(Node):
         self.alerts = [(w, a) for w, a in self.alerts if now - w <= fs.alert_active_s]
         gm_seen = len(self.gm_last_wall) == self.n_stations  # every station has delivered
         live = [w for sid, w in self.gm_last_wall.items() if sid not in self.gm_ended]
-        if not gm_seen:
-            gm_age = math.inf
-        else:
+        gm_age = math.inf  # nothing from some station yet
+        if gm_seen:
             gm_age = now - min(live) if live else 0.0  # every stream ended: nothing is late
         if now - self.train_problem_wall > 2.0:
             self.train_problem = ""
@@ -496,7 +495,7 @@ class SafetyNode(Node):
                 self.lookahead_since = started
                 self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
                 self._decide()
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             # a failed search must not pass as safe: it is reported
             if self.context.ok():  # (at shutdown the process is stopped under the search)
                 self.get_logger().error(f"look-ahead failed: {type(exc).__name__}: {exc}")

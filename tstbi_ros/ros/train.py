@@ -5,8 +5,8 @@ acceleration) and applies ``SpeedAdvisory`` with realistic braking (see
 
 Fail-safe: an advisory it cannot understand (unknown level, a REDUCE_SPEED target that is not
 a speed) is taken as STOP; so is the loss of the advisory's publisher - the safety node's
-writer offers liveliness with a lease of ``ros.qos.ADVISORY_LEASE_S`` (1 s), and when no live writer
-is left (the node exited, or was killed and missed its lease) the train brakes to a stop.
+writer offers liveliness with a lease of ``ros.qos.ADVISORY_LEASE_S`` (1 s), and when no live
+writer is left (the node exited, or was killed and missed its lease) the train brakes to a stop.
 """
 
 from __future__ import annotations

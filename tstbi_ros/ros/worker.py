@@ -41,7 +41,7 @@ class StreamWorker:
     def _stream_main(self) -> None:
         try:
             self._stream()
-        except BaseException as exc:  # noqa: BLE001
+        except BaseException as exc:
             if self.context.ok():  # after shutdown a failed publish is the stop itself
                 self.error = exc
         finally:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -256,7 +257,7 @@ def compare_loops(
         if lookahead and policy.lookahead.enabled
         else None
     )
-    out = {
+    out: dict[str, Any] = {
         "scenario": scenario,
         "record": record or "El Centro 1940 (embedded)",
         "pga_g": pga_g,

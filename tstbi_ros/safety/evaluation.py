@@ -42,8 +42,8 @@ class Evaluator:
         self._wx = np.empty(16)
         self._wv = np.empty((16, n_channels))
         self._k0 = self._k1 = 0
-        self._sos = None
-        self._zi = None
+        self._sos: np.ndarray | None = None
+        self._zi: np.ndarray | None = None
         self._dt = math.nan
 
     def update(self, t_s: float, chainage_m: float, values: np.ndarray) -> np.ndarray:
@@ -108,4 +108,6 @@ def evaluate_history(
 ) -> np.ndarray:
     """Offline: the evaluated values (T, C) of a whole time history (T, C)."""
     ev = Evaluator(rule, values.shape[1])
-    return np.array([ev.update(float(t), float(x), v) for t, x, v in zip(t_s, chainage_m, values)])
+    return np.array(
+        [ev.update(float(t), float(x), v) for t, x, v in zip(t_s, chainage_m, values, strict=True)]
+    )

@@ -17,11 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tstbi_ros.codes import Side
 from tstbi_ros.safety.evaluation import Evaluator
 from tstbi_ros.safety.limits import LimitSet
 from tstbi_ros.safety.reliability import FirstPassage
 
-SIDE_LEFT, SIDE_RIGHT, SIDE_NONE = 0, 1, -1
+SIDE_LEFT, SIDE_RIGHT, SIDE_NONE = Side
 _TWO_SIDED = {
     "derailment_factor": True,
     "wheel_unloading": False,
@@ -163,6 +164,8 @@ class SafetyMonitor:
             self._peak[ix.name] = (0.0, 0.0, 0)
 
     def _location(self, name: str, channel: int) -> tuple[int, int, int]:
+        if self._shape is None:
+            raise RuntimeError("no sample yet: the monitor has no channels")
         n_w, n_cars = self._shape
         per_car = n_w // 2 // n_cars
         if name.startswith("carbody"):

@@ -14,8 +14,10 @@ target is the highest safe candidate of v_now - k step (k = 1, 2, ...) down to
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -52,6 +54,7 @@ class SpeedLookahead:
     ) -> None:
         self.modal, self.consist, self.limits, self.cfg = modal, consist, limits, cfg
         self.irr = irregularity
+        self.pause: Any = None  # an Event: set while the live simulator is behind (a worker's)
         self.dt, self.every = dt_s, output_every
         s = modal.structure
         self.support_x = np.arange(s.n_supports) * s.span_length_m
@@ -147,7 +150,7 @@ class SpeedLookahead:
         import time
 
         duty = self.cfg.duty_cycle
-        pause = getattr(self, "pause", None)
+        pause = self.pause
         if duty >= 1.0 and pause is None:
             return sim.advance(n, self.every)
         chunk = 10 * self.every  # 50 steps: ~2.5 ms of compute
@@ -333,7 +336,7 @@ def _serve(setup: LookaheadSetup, conn, pause) -> None:
             return
         try:
             conn.send(la.target_speed(*job))
-        except Exception as exc:  # reported to the node, which stays safe  # noqa: BLE001
+        except Exception as exc:  # reported to the node, which stays safe
             conn.send(exc)
 
 
@@ -365,10 +368,8 @@ class LookaheadProcess:
         return out
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(OSError):
             self._conn.send(None)
-        except OSError:
-            pass
         self._proc.join(timeout=0.2)  # idle: it ends at once; busy in a search: not waited for
         if self._proc.is_alive():
             self._proc.terminate()  # (it holds nothing to save: the node must exit within 1 s)

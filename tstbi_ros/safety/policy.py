@@ -7,12 +7,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
+from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.datafiles import load_packaged, load_toml, reject_unknown
 from tstbi_ros.safety.errors import SafetyConfigError
 
-PROCEED, CAUTION, REDUCE_SPEED, STOP = 0, 1, 2, 3
-LEVEL_NAMES = ("PROCEED", "CAUTION", "REDUCE_SPEED", "STOP")
+PROCEED, CAUTION, REDUCE_SPEED, STOP = AdvisoryLevel  # the levels, by name
+LEVEL_NAMES = tuple(level.name for level in AdvisoryLevel)
 ALERT_TRIGGERS = ("p_wave", "accel_threshold", "intensity", "any")
 
 
@@ -120,7 +122,7 @@ def _number(t: dict, key: str, where: str, lo: float = 0.0, hi: float = math.inf
 
 def _build(cls, t: dict, where: str, ranges: dict[str, tuple[float, float]]):
     reject_unknown(t, {f.name for f in fields(cls)}, where)
-    values = {}
+    values: dict[str, Any] = {}
     for f in fields(cls):
         if f.type in ("int", int):
             if f.name not in t:
@@ -175,14 +177,17 @@ def load_policy(path: Path | str | None = None) -> PolicyConfig:
             raise SafetyConfigError(f"{where}: enabled = {r['enabled']!r} must be true/false")
         if r.get("trigger") not in ALERT_TRIGGERS:
             raise SafetyConfigError(
-                f"{where}: trigger = {r.get('trigger')!r}; expected one of {', '.join(ALERT_TRIGGERS)}"
+                f"{where}: trigger = {r.get('trigger')!r}; "
+                f"expected one of {', '.join(ALERT_TRIGGERS)}"
             )
         pga = r.get("min_pga_mps2", 0.0)
         jma = r.get("min_jma_intensity", -math.inf)
         for key, v in (("min_pga_mps2", pga), ("min_jma_intensity", jma)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
                 raise SafetyConfigError(f"{where}: {key} = {v!r} must be a number")
-        rule = AlertRule(r["trigger"], float(pga), float(jma), level_of(r.get("level"), where))
+        rule = AlertRule(
+            r["trigger"], float(pga), float(jma), level_of(str(r.get("level")), where)
+        )
         if r.get("enabled", True):  # a disabled rule is still checked: it may be switched on
             rules.append(rule)
     return PolicyConfig(

@@ -8,12 +8,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from tstbi_ros.codes import AlertTrigger, ResponseStatus
 from tstbi_ros.safety.advisory import Condition
 from tstbi_ros.safety.indices import IndexState
 from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, PROCEED, REDUCE_SPEED, STOP, PolicyConfig
 
 SIDE_NAMES = {0: "left", 1: "right"}
-TRIGGER_NAMES = {0: "p_wave", 1: "accel_threshold", 2: "intensity"}  # EarthquakeAlert.trigger
+TRIGGER_NAMES = {t.value: t.key for t in AlertTrigger}  # EarthquakeAlert.trigger -> name
 
 
 @dataclass(frozen=True)
@@ -139,7 +140,7 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
                 f"TrainResponse not trusted: {h.response_problem}",
             )
         )
-    if h.responses_seen and h.response_status == 2:
+    if h.responses_seen and h.response_status == ResponseStatus.DIVERGED:
         out.append(
             _fixed(
                 fs.simulator_diverged,
@@ -147,7 +148,7 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
                 f"simulator diverged: {h.response_detail}",
             )
         )
-    elif h.responses_seen and h.response_status == 1:
+    elif h.responses_seen and h.response_status == ResponseStatus.DEGRADED:
         out.append(
             _fixed(
                 fs.simulator_degraded,

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tstbi_ros.codes import Quality
 from tstbi_ros.groundmotion.errors import GroundMotionError, RecordError
 from tstbi_ros.groundmotion.record import QUALITY_GAP, Component
 from tstbi_ros.groundmotion.units import to_mps2
@@ -37,7 +38,7 @@ def read_seismic(path: Path | str, *, units: str | None) -> Component:
 
     try:
         stream = obspy.read(str(path))
-    except Exception as exc:  # obspy raises many types for unreadable files  # noqa: BLE001
+    except Exception as exc:  # obspy raises many types for unreadable files
         raise RecordError(path, f"not a readable miniSEED/SAC file: {exc}") from None
     channels = {tr.id for tr in stream}
     if len(channels) != 1:
@@ -61,8 +62,8 @@ def read_seismic(path: Path | str, *, units: str | None) -> Component:
         data = np.asarray(tr.data, dtype=np.float64) * factor
         samples[i0 : i0 + data.size] = data
         quality[i0 : i0 + data.size] = 0
-    if not np.all(np.isfinite(samples[quality == 0])):
-        bad = int(np.flatnonzero(~np.isfinite(samples) & (quality == 0))[0])
+    if not np.all(np.isfinite(samples[quality == Quality.OK])):
+        bad = int(np.flatnonzero(~np.isfinite(samples) & (quality == Quality.OK))[0])
         raise RecordError(path, f"non-finite sample at index {bad}")
     cha = first.stats.channel or ""
     orient = cha[-1:].upper()
