@@ -14,105 +14,17 @@ import json
 import math
 import shutil
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 from tstbi_ros.codes import AdvisoryLevel
-from tstbi_ros.datafiles import load_packaged
+from tstbi_ros.groundmotion.scenario_file import write_scenario
+from tstbi_ros.model.crossing import START_M, crossing_setup
 from tstbi_ros.ros.env import ensure_localhost_discovery
 from tstbi_ros.ros.launch_config import LaunchConfig, NodeSpec
 from tstbi_ros.ros.launcher import Launcher
 
-START_M = -5.0
 EXIT_DATA = 3  # as the CLI's: bad input data
 LEVELS = tuple(level.name for level in AdvisoryLevel)
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return repr(v)
-
-
-def write_scenario(
-    out: Path, record: str | None, pga_g: float | None, base: str = "ground_motion"
-) -> Path:
-    """A packaged ground-motion scenario (``data/scenarios/<base>.toml``, default: the
-    default scenario) with its source replaced by ``record`` (a file, or ``@name`` for an
-    embedded record) and scaled to ``pga_g``; written to ``out``."""
-    doc = load_packaged(f"scenarios/{base}.toml")
-    src = dict(doc["source"])
-    if record:
-        src.pop("record", None)
-        src.pop("files", None)
-        if record.startswith("@"):
-            src["record"] = record[1:]
-        else:
-            src["files"] = [str(Path(record).resolve())]
-        src.pop("scale_pga_g", None)
-    if pga_g is not None:
-        src["scale_pga_g"] = pga_g
-    lines = []
-    for table in ("stream", "source", "spatial"):
-        t = src if table == "source" else doc[table]
-        lines.append(f"[{table}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in t.items()]
-    for st in doc["station"]:
-        lines.append("[[station]]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in st.items()]
-    path = out / "ground_motion.toml"
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-@dataclass(frozen=True)
-class Crossing:
-    """Where the train starts and what is modelled for one crossing under a scenario."""
-
-    start_m: float  # leading axle at model time 0
-    approach_length_m: float | None  # None: the bridge file's
-    seconds: float  # until the last axle has left the bridge at the initial speed
-
-
-def crossing_setup(scenario, speed_kmh: float) -> Crossing:
-    """The train placed so that at constant speed it enters the bridge as the motion reaches
-    the bridge's first station: 5 m before the bridge at model time 0 (seed 000) when the
-    motion reaches the bridge first; further back by the lead of a station up the line
-    (early warning), with an approach modelled long enough. The run lasts until the last
-    axle has left the bridge (+0.2 s), at most until the leading axle nears the end of the
-    modelled approach (beyond it the track is rigid ground, and the change of track model
-    jolts the wheels)."""
-    from tstbi_ros.model.params import load_bridge
-    from tstbi_ros.model.train import build_consist
-
-    layout = load_bridge().layout
-    length = -build_consist(None).axle_offsets_m[-1]
-    v = speed_kmh / 3.6
-    lead_s = 0.0
-    if scenario is not None and scenario.wave_delays_s is not None:
-        on_bridge = [
-            d
-            for st, d in zip(scenario.stations, scenario.wave_delays_s, strict=True)
-            if st.chainage_m >= 0
-        ]
-        lead_s = min(on_bridge) if on_bridge else 0.0
-    start = START_M - v * lead_s
-    approach = None
-    if start - length < -(layout.approach_length_m - 20.0):
-        approach = 100.0 * math.ceil((length - start + 60.0) / 100.0)
-    end = layout.spans * layout.span_length_m
-    far = end + (approach or layout.approach_length_m) - 15.0
-    seconds = min((end + length - start) / v + 0.2, (far - start) / v)
-    return Crossing(start, approach, seconds)
-
-
-def crossing_seconds(speed_kmh: float) -> float:
-    """The default crossing's duration (see :func:`crossing_setup`)."""
-    return crossing_setup(None, speed_kmh).seconds
 
 
 def pipeline_config(

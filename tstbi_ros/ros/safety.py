@@ -47,23 +47,17 @@ from tstbi_ros.ros.ground_motion import ALERT_QOS
 from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters
 from tstbi_ros.ros.qos import ADVISORY_QOS
 from tstbi_ros.safety import kernels as safety_kernels
-from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
+from tstbi_ros.safety.advisory import Advisory
+from tstbi_ros.safety.decider import Decider, LookaheadRequest
 from tstbi_ros.safety.errors import SafetyConfigError
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.limits import load_limit_set
-from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, load_policy
+from tstbi_ros.safety.policy import LEVEL_NAMES, load_policy
 from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
     AlertSeen,
-    Health,
     alert_arrival_s,
-    alert_conditions,
-    assessment_conditions,
-    health_conditions,
-    index_conditions,
-    lookahead_conditions,
-    unsafe_reason,
 )
 
 PARAMS = [
@@ -173,28 +167,15 @@ class SafetyNode(Node):
                 if p["lookahead_mode"] == "blocking"
                 else LookaheadProcess(setup)
             )
-        # what the node knows (wall clock: time.monotonic)
-        self.last_response_wall = math.nan
-        self.last_response: TrainResponse | None = None
-        self.response_status = 0
-        self.response_detail = ""
-        self.response_problem = ""
-        self.model_time = 0.0
-        self.gm_last_wall: dict[str, float] = {}
-        self.gm_ended: set[str] = set()
-        self.alerts: list[tuple[float, AlertSeen]] = []
-        self.train_problem = ""
-        self.train_problem_wall = -math.inf
+        # the decisions are the core's; the node keeps what it needs to convert messages
+        self.decider = Decider(
+            self.cfg,
+            self.records,
+            self.monitor,
+            limit_error=self.limit_error,
+            lookahead_available=self.lookahead is not None,
+        )
         self.last_train: TrainState | None = None
-        self.last_train_wall = math.nan
-        self.lookahead_since = -math.inf  # wall start of the newest completed search
-        self.index_conds: list[Condition] = []
-        self.states = []
-        self.target_mps = math.nan  # from the look-ahead; lowest so far in this event
-        self.current_unsafe = ""  # the last look-ahead's verdict on the current speed
-        self.lookahead_busy = False
-        self.last_lookahead_t = -math.inf
-        self.policy = AdvisoryPolicy(self.cfg.indices.hold_s, self._conditions()[0])
         self.adv_pub = self.create_publisher(SpeedAdvisory, p["advisory_topic"], LATCHED)
         self.idx_pub = self.create_publisher(SafetyIndices, p["indices_topic"], DEEP)
         for cls, topic, callback, qos in (
@@ -209,10 +190,10 @@ class SafetyNode(Node):
         self.create_timer(0.05, guarded(self, "watchdog timer", self._watchdog))
         self.advisories = 0
         self.error: BaseException | None = None
-        self._publish(self.policy.current)
+        self._publish(self.decider.policy.current)
         self.get_logger().info(
             f"limit set {p['limit_set']!r}, look-ahead {p['lookahead_mode']}; "
-            f"{LEVEL_NAMES[self.policy.current.level]} until the pipeline is healthy"
+            f"{LEVEL_NAMES[self.decider.policy.current.level]} until the pipeline is healthy"
         )
 
     # -- inputs -------------------------------------------------------------------------------
@@ -221,51 +202,41 @@ class SafetyNode(Node):
             self._response(msg)
 
     def _response(self, msg: TrainResponse) -> None:
-        now = time.monotonic()
-        self.last_response_wall = now
-        self.response_status = int(msg.status)
-        self.response_detail = msg.status_detail
         sample = ResponseSample(
-            float(msg.model_time_s),
-            float(msg.train_chainage_m),
-            float(msg.speed_mps),
-            int(msg.n_cars),
-            np.asarray(msg.wheel_vertical_force_n, dtype=float),
-            np.asarray(msg.wheel_lateral_force_n, dtype=float),
-            np.asarray(msg.wheel_static_load_n, dtype=float),
-            np.asarray(msg.wheelset_lateral_force_n, dtype=float),
-            np.asarray(msg.carbody_accel_lateral_mps2, dtype=float),
-            np.asarray(msg.carbody_accel_vertical_mps2, dtype=float),
+            t_s=float(msg.model_time_s),
+            chainage_m=float(msg.train_chainage_m),
+            speed_mps=float(msg.speed_mps),
+            n_cars=int(msg.n_cars),
+            p_n=np.asarray(msg.wheel_vertical_force_n, dtype=float),
+            q_n=np.asarray(msg.wheel_lateral_force_n, dtype=float),
+            p_static_n=np.asarray(msg.wheel_static_load_n, dtype=float),
+            h_n=np.asarray(msg.wheelset_lateral_force_n, dtype=float),
+            carbody_y_mps2=np.asarray(msg.carbody_accel_lateral_mps2, dtype=float),
+            carbody_z_mps2=np.asarray(msg.carbody_accel_vertical_mps2, dtype=float),
         )
-        problem = sample.problem()
+        envelope = ""  # what the message says of itself, beyond the sample's values
         age = self._stamp_age_s(msg.header.stamp)
-        if not problem and age > self.cfg.fail_safe.response_timeout_s:
-            problem = f"header stamp {age:.2f} s old (stale)"
-        last = self.last_response
-        if not problem and last is not None and sample.t_s <= last.model_time_s:
-            problem = f"model_time_s {sample.t_s} s does not advance (last {last.model_time_s} s)"
-        if not problem and msg.train_id != self.params["train_id"]:
-            problem = f"train_id {msg.train_id!r} is not {self.params['train_id']!r}"
-        self.response_problem = problem
-        if problem:
-            self.faults.report(self.params["response_topic"], msg.train_id or "?", problem)
-        if problem or self.monitor is None or msg.status == TrainResponse.STATUS_DIVERGED:
-            self.index_conds = []
-            self._decide()
-            return
-        self.last_response = msg
-        self.model_time = sample.t_s
-        try:
-            self.states = self.monitor.update(sample)
-        except ValueError as exc:  # sizes changed, irregular sampling: not trusted
-            self.response_problem = str(exc)
-            self.index_conds = []
-            self._decide()
-            return
-        self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
-        self._yield_to_simulator()
-        self._maybe_lookahead(sample)
-        self._publish_indices(msg)
+        if age > self.cfg.fail_safe.response_timeout_s:
+            envelope = f"header stamp {age:.2f} s old (stale)"
+        elif msg.train_id != self.params["train_id"]:
+            envelope = f"train_id {msg.train_id!r} is not {self.params['train_id']!r}"
+        d = self.decider
+        request = d.response(
+            sample,
+            time.monotonic(),
+            status=int(msg.status),
+            detail=msg.status_detail,
+            problem=sample.problem() or envelope,
+        )
+        if d.response_problem:
+            self.faults.report(
+                self.params["response_topic"], msg.train_id or "?", d.response_problem
+            )
+        elif d.last_model_time == sample.t_s:  # trusted and evaluated
+            self._yield_to_simulator()
+            self._publish_indices(msg)
+        if request is not None:
+            self._start_lookahead(request)
         self._decide()
 
     def _stamp_age_s(self, stamp) -> float:
@@ -280,7 +251,7 @@ class SafetyNode(Node):
         newest = self.records.newest_time_s()
         if pause is None or not math.isfinite(newest):
             return
-        lag = newest - self.model_time
+        lag = newest - self.decider.model_time
         if lag > 0.015:
             pause.set()
         elif lag < 0.005:
@@ -301,16 +272,10 @@ class SafetyNode(Node):
             )
             if offer.bad:
                 self.faults.report(self.params["ground_motion_topic"], sid or "?", offer.problem)
-            if sid not in self.station_index:
-                return  # an unknown station says nothing about the known ones
-            if offer.accepted:  # a station whose blocks are all dropped is as good as silent
-                self.gm_last_wall[sid] = time.monotonic()
             if offer.accepted and sid not in self.epoch_s:
                 t0 = msg.first_sample_time.sec + 1e-9 * msg.first_sample_time.nanosec
                 self.epoch_s[sid] = t0 - int(msg.first_sample_index) / self.records.fs
-            if msg.end_of_stream:
-                self.records.end_station(sid)
-                self.gm_ended.add(sid)
+            self.decider.ground(sid, offer.accepted, bool(msg.end_of_stream), time.monotonic())
             self._yield_to_simulator()
 
     def _on_alert(self, msg: EarthquakeAlert) -> None:
@@ -342,7 +307,7 @@ class SafetyNode(Node):
                 arrival,
                 time.monotonic(),
             )
-            self.alerts.append((a.received_s, a))
+            self.decider.alert(a)
             self.get_logger().info(
                 f"earthquake alert {a.trigger} at {a.station_id}; its motion reaches the "
                 f"bridge at model time {arrival:.2f} s"
@@ -373,80 +338,24 @@ class SafetyNode(Node):
                         f"chainage jumped {jump:+.1f} m against the speed "
                         f"({self.last_train.chainage_m:.1f} -> {msg.chainage_m:.1f} m)"
                     )
+            self.decider.train_state(problem, time.monotonic())
             if problem:
-                self.train_problem, self.train_problem_wall = problem, time.monotonic()
                 self.faults.report(self.params["train_state_topic"], msg.train_id or "?", problem)
                 self.get_logger().warning(f"TrainState not trusted: {problem}")
                 self._decide()
                 return
             self.last_train = msg
-            self.last_train_wall = time.monotonic()
 
     def fail_safe(self, text: str) -> None:
         """The node's own unexpected failure: a latched STOP naming it, published first."""
         with self.lock:
-            fs = self.cfg.fail_safe
-            adv = self.policy.update(
-                self.model_time,
-                [Condition(fs.safety_failed, fs.safety_failed, "safety_failed", text)],
-            )
+            adv = self.decider.fail(text)
             if adv is not None:
                 self._publish(adv)
 
     # -- decisions ----------------------------------------------------------------------------
-    def _health(self) -> Health:
-        now = time.monotonic()
-        fs = self.cfg.fail_safe
-        self.alerts = [(w, a) for w, a in self.alerts if now - w <= fs.alert_active_s]
-        gm_seen = len(self.gm_last_wall) == self.n_stations  # every station has delivered
-        live = [w for sid, w in self.gm_last_wall.items() if sid not in self.gm_ended]
-        gm_age = math.inf  # nothing from some station yet
-        if gm_seen:
-            gm_age = now - min(live) if live else 0.0  # every stream ended: nothing is late
-        if now - self.train_problem_wall > 2.0:
-            self.train_problem = ""
-        seen = math.isfinite(self.last_response_wall)
-        train_seen = math.isfinite(self.last_train_wall)
-        return Health(
-            limit_set_error=self.limit_error,
-            responses_seen=seen,
-            response_age_s=now - self.last_response_wall if seen else math.inf,
-            response_status=self.response_status,
-            response_detail=self.response_detail,
-            response_problem=self.response_problem,
-            ground_motion_seen=gm_seen,
-            ground_motion_age_s=gm_age,
-            ground_motion_silent=tuple(
-                sorted(
-                    sid
-                    for sid, w in self.gm_last_wall.items()
-                    if sid not in self.gm_ended and now - w > fs.ground_motion_timeout_s
-                )
-            ),
-            alert_active=bool(self.alerts),
-            train_state_problem=self.train_problem,
-            streams_ended=gm_seen and len(self.gm_ended) == self.n_stations,
-            ground_motion_problems=tuple(
-                f"{sid}: {why}"
-                for sid, why in sorted(self.records.problems(fs.ground_motion_timeout_s).items())
-                if sid not in self.gm_ended
-            ),
-            train_state_seen=train_seen,
-            train_state_age_s=now - self.last_train_wall if train_seen else math.inf,
-        )
-
-    def _conditions(self) -> list[Condition]:
-        h = self._health()
-        conds = health_conditions(h, self.cfg) + list(self.index_conds)
-        conds += alert_conditions([a for _, a in self.alerts], self.cfg)
-        conds += lookahead_conditions(self.current_unsafe, self.target_mps, self.cfg)
-        conds += assessment_conditions(
-            [a for _, a in self.alerts], self.model_time, self.lookahead_since, self.cfg
-        )
-        return conds
-
     def _decide(self) -> None:
-        adv = self.policy.update(self.model_time, self._conditions())
+        adv = self.decider.decide(time.monotonic())
         if adv is not None:
             self._publish(adv)
 
@@ -454,53 +363,42 @@ class SafetyNode(Node):
         with self.lock:
             self._decide()
 
-    def _maybe_lookahead(self, sample: ResponseSample) -> None:
-        """Search the target speed ahead of need: while an earthquake alert is active or an
-        index stands at CAUTION or above, so that a REDUCE_SPEED finds its target ready (or
-        soon); at most one search per ``period_s`` of model time; none under a latched STOP."""
-        if self.lookahead is None or self.lookahead_busy or self.policy.current.latched:
-            return  # (a latched STOP holds until dispatch acknowledges: nothing to search)
-        concern = any(c.level >= CAUTION and c.cause != "waiting" for c in self.index_conds)
-        if not (concern or self.alerts):
-            return
-        if sample.t_s - self.last_lookahead_t < self.cfg.lookahead.period_s:
-            return
-        self.last_lookahead_t = sample.t_s
-        args = (sample.t_s, sample.chainage_m, sample.speed_mps)
+    def _start_lookahead(self, request: LookaheadRequest) -> None:
+        """The decider asked for a target-speed search: in the callback (blocking mode: a
+        replay decides the same at any speed) or in a thread that waits for the look-ahead
+        process."""
         if self.params["lookahead_mode"] == "blocking":
-            self._run_lookahead(*args)
+            self._run_lookahead(request)
         else:
-            self.lookahead_busy = True
-            threading.Thread(target=self._run_lookahead, args=args, daemon=True).start()
+            self.decider.lookahead_busy = True
+            threading.Thread(target=self._run_lookahead, args=(request,), daemon=True).start()
 
-    def _run_lookahead(self, t_s: float, x_m: float, v_mps: float) -> None:
+    def _run_lookahead(self, request: LookaheadRequest) -> None:
         try:
             with self.lock:  # a snapshot: the stream goes on while the search runs
                 records = copy.deepcopy(self.records)
                 started = time.monotonic()
             wall = time.perf_counter()
-            target, tried = self.lookahead.target_speed(records, t_s, x_m, v_mps)
+            target, tried = self.lookahead.target_speed(
+                records, request.t_s, request.chainage_m, request.speed_mps
+            )
             text = ", ".join(
                 f"{w.speed_mps * 3.6:.0f} km/h {'safe' if w.safe else 'unsafe'}" for w in tried
             )
             self.get_logger().info(
-                f"look-ahead at model t {t_s:.2f} s ({v_mps * 3.6:.0f} km/h): target "
-                f"{target * 3.6:.0f} km/h [{text}] in {time.perf_counter() - wall:.1f} s"
+                f"look-ahead at model t {request.t_s:.2f} s ({request.speed_mps * 3.6:.0f} "
+                f"km/h): target {target * 3.6:.0f} km/h [{text}] in "
+                f"{time.perf_counter() - wall:.1f} s"
             )
             with self.lock:
-                self.target_mps = (
-                    target if math.isnan(self.target_mps) else min(self.target_mps, target)
-                )
-                self.current_unsafe = unsafe_reason(tried, target)
-                self.lookahead_since = started
-                self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
+                self.decider.lookahead_result(target, tried, started)
                 self._decide()
         except Exception as exc:
             # a failed search must not pass as safe: it is reported
             if self.context.ok():  # (at shutdown the process is stopped under the search)
                 self.get_logger().error(f"look-ahead failed: {type(exc).__name__}: {exc}")
         finally:
-            self.lookahead_busy = False
+            self.decider.lookahead_busy = False
 
     # -- outputs ------------------------------------------------------------------------------
     def destroy_node(self) -> None:
@@ -527,7 +425,8 @@ class SafetyNode(Node):
         self.advisories += 1
         target = "" if math.isnan(a.target_speed_mps) else f" {a.target_speed_mps * 3.6:.0f} km/h"
         self.get_logger().info(
-            f"ADVISORY #{a.sequence} model t {self.model_time:.2f} s: {a.level_name}{target}"
+            f"ADVISORY #{a.sequence} model t {self.decider.model_time:.2f} s: "
+            f"{a.level_name}{target}"
             f"{' (latched)' if a.latched else ''}: {a.reason}"
         )
 
@@ -538,7 +437,7 @@ class SafetyNode(Node):
         m.model_time_s = float(resp.model_time_s)
         m.limit_set = self.params["limit_set"]
         m.valid = True
-        for s in self.states:
+        for s in self.decider.states:
             ix = SafetyIndex()
             ix.name, ix.unit = s.name, s.unit
             ix.value, ix.limit, ix.peak_value = float(s.value), float(s.limit), float(s.peak_value)
@@ -560,18 +459,14 @@ class SafetyNode(Node):
                     f"train {request.train_id!r} is not served by this node (it serves {own!r})"
                 )
                 return response
-            response.advisory = self._advisory_msg(self.policy.current)
+            response.advisory = self._advisory_msg(self.decider.policy.current)
             response.valid = True  # the node decides from its start (CAUTION, waiting)
             response.message = ""
         return response
 
     def _srv_ack(self, request, response):
         with self.lock:
-            rel = self.cfg.stop_release
-            subsided, why = self.records.subsided(rel.quiet_window_s, rel.subsided_pga_mps2)
-            ok, text, adv = self.policy.acknowledge(
-                int(request.sequence), subsided, why, request.operator_id
-            )
+            ok, text, adv = self.decider.acknowledge(int(request.sequence), request.operator_id)
             self.get_logger().info(
                 f"acknowledge_stop by {request.operator_id!r} for #{request.sequence}: "
                 f"{'accepted' if ok else 'refused'}: {text}"
@@ -580,5 +475,5 @@ class SafetyNode(Node):
                 self._publish(adv)
             response.accepted = ok
             response.message = text
-            response.advisory = self._advisory_msg(self.policy.current)
+            response.advisory = self._advisory_msg(self.decider.policy.current)
         return response

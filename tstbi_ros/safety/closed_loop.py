@@ -1,7 +1,8 @@
 """The decision loop of the pipeline without ROS, clocked by the ground-motion samples: the
 streaming engine (as the simulator node runs it), the on-site detectors (as the ground-motion
-node), the safety monitor, triggers and advisory policy (as the safety node) and the train's
-braking (as the train node), in one process and one model time (issue 6).
+node), the safety node's own decision loop (:class:`~tstbi_ros.safety.decider.Decider`, the
+same object the node drives) and the train's braking (as the train node), in one process and
+one model time.
 
 Every decision is taken at the response it depends on: the look-ahead's what-ifs are run at
 once, as if computed in no time. On a fast enough machine the live pipeline decides the same;
@@ -22,20 +23,16 @@ from tstbi_ros.control.braking import BrakingParams, TrainControl
 from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
 from tstbi_ros.groundmotion.scenario import Scenario
 from tstbi_ros.groundmotion.stream import blocks
-from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
+from tstbi_ros.safety.advisory import Advisory
+from tstbi_ros.safety.decider import Decider
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.limits import LimitSet
-from tstbi_ros.safety.policy import CAUTION, STOP, PolicyConfig
+from tstbi_ros.safety.policy import STOP, PolicyConfig
 from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
     AlertSeen,
     alert_arrival_s,
-    alert_conditions,
-    assessment_conditions,
-    index_conditions,
-    lookahead_conditions,
-    unsafe_reason,
 )
 
 RESPONSE_EVERY = 25  # 5 ms at dt = 0.2 ms: the simulator node's TrainResponse rate
@@ -99,38 +96,18 @@ def run_closed_loop(
     detectors = [StationDetector(1.0 / fs, default_alert_config()) for _ in stations]
     train = TrainControl(braking, start_m, speed_mps)
     p_static = consist.static_wheel_loads()
-    alerts: list[tuple[float, AlertSeen]] = []
-    target = math.nan
-    current_unsafe = ""  # the last look-ahead's verdict on the current speed
-    last_lookahead = -math.inf
+    # the safety node's decision loop, on model time: every input is "received" at the model
+    # time of the sample it carries, so nothing is ever late or silent here
+    decider = Decider(policy, records, monitor, lookahead_available=lookahead is not None)
     tail_offset = consist.axle_offsets_m[-1]
     bridge_end = s.span_starts_m[-1] + s.span_length_m
-    result = ClosedLoopResult([], {})
+    result = ClosedLoopResult([decider.policy.current], {})
     ts, vs = [], []
-    model_t = 0.0
-    index_conds: list[Condition] = []
-
-    def conditions() -> list[Condition]:
-        conds = list(index_conds)
-        conds += alert_conditions([a for _, a in alerts], policy)
-        conds += lookahead_conditions(current_unsafe, target, policy)
-        conds += assessment_conditions([a for _, a in alerts], model_t, last_lookahead, policy)
-        return conds
-
-    adv_policy = AdvisoryPolicy(
-        policy.indices.hold_s,
-        Condition(
-            policy.fail_safe.waiting,
-            policy.fail_safe.waiting,
-            "waiting",
-            "no TrainResponse from the simulator yet",
-        ),
-    )
-    result.advisories.append(adv_policy.current)
     n_end = round(duration_s * fs)
     for b in blocks(scenario, max_samples=n_end + scenario.block_samples):
         t_block = (b.first_sample_index + b.x.size - 1) / fs
-        records.add(b.station_id, b.first_sample_index, b.x, b.y, b.z)
+        offer = records.add(b.station_id, b.first_sample_index, b.x, b.y, b.z)
+        decider.ground(b.station_id, offer.accepted, b.end_of_stream, t_block)
         for a in detectors[b.station_index].update(b.x, b.y, b.z):
             arrival = alert_arrival_s(
                 a.sample_index / fs,
@@ -139,15 +116,16 @@ def run_closed_loop(
                 scenario.wave_delays_s,
                 bridge_end,
             )
-            seen = AlertSeen(
-                TRIGGER_NAMES[a.trigger],
-                b.station_id,
-                a.pga_mps2,
-                a.jma_intensity,
-                arrival,
-                t_block,
+            decider.alert(
+                AlertSeen(
+                    TRIGGER_NAMES[a.trigger],
+                    b.station_id,
+                    a.pga_mps2,
+                    a.jma_intensity,
+                    arrival,
+                    t_block,
+                )
             )
-            alerts.append((t_block, seen))
         engine.add_block(b.station_id, b.first_sample_index, b.y, b.z)
         if b.station_index != len(stations) - 1:
             continue
@@ -155,43 +133,33 @@ def run_closed_loop(
             if o.t_s > duration_s:
                 break
             train.advance(o.t_s)
-            model_t = o.t_s
             sample = ResponseSample(
-                o.t_s,
-                o.front_m,
-                engine.path.speed(o.t_s),
-                consist.n_cars,
-                o.p_n,
-                o.q_n,
-                p_static,
-                o.h_n,
-                o.carbody_acc_y,
-                o.carbody_acc_z,
+                t_s=o.t_s,
+                chainage_m=o.front_m,
+                speed_mps=engine.path.speed(o.t_s),
+                n_cars=consist.n_cars,
+                p_n=o.p_n,
+                q_n=o.q_n,
+                p_static_n=p_static,
+                h_n=o.h_n,
+                carbody_y_mps2=o.carbody_acc_y,
+                carbody_z_mps2=o.carbody_acc_z,
             )
-            states = monitor.update(sample)
-            index_conds = index_conditions(states, policy, target)
-            alerts = [(t, a) for t, a in alerts if o.t_s - t <= policy.fail_safe.alert_active_s]
-            concern = any(c.level >= CAUTION and c.cause != "waiting" for c in index_conds)
-            if (
-                lookahead is not None
-                and not adv_policy.current.latched  # nothing to change until acknowledged
-                and (concern or alerts)
-                and o.t_s - last_lookahead >= policy.lookahead.period_s
-            ):
-                last_lookahead = o.t_s
-                found, tried = lookahead.target_speed(records, o.t_s, o.front_m, sample.speed_mps)
+            request = decider.response(sample, o.t_s, status=engine.status, detail=engine.detail)
+            if request is not None:  # answered at once: as if computed in no time
+                found, tried = lookahead.target_speed(
+                    records, request.t_s, request.chainage_m, request.speed_mps
+                )
                 result.lookaheads.append((o.t_s, sample.speed_mps, found, tried))
-                target = found if math.isnan(target) else min(target, found)
-                current_unsafe = unsafe_reason(tried, found)
-                index_conds = index_conditions(states, policy, target)
-            adv = adv_policy.update(o.t_s, conditions())
+                decider.lookahead_result(found, tried, o.t_s)
+            adv = decider.decide(o.t_s)
             if adv is not None:
                 result.advisories.append(adv)
                 if o.t_s < brake_from_s:
                     train.advise(o.t_s, adv.level, adv.target_speed_mps)
             if o.t_s >= brake_from_s and train.level != STOP:
                 train.advise(o.t_s, STOP, 0.0)
-            result.peak_ratios = {st.name: st.peak_ratio for st in states}
+            result.peak_ratios = {st.name: st.peak_ratio for st in decider.states}
             engine.set_train_speed(o.t_s, train.v)
             ts.append(o.t_s)
             vs.append(train.v)
@@ -226,10 +194,11 @@ def compare_loops(
     from pathlib import Path
 
     from tstbi_ros.groundmotion.scenario import load_scenario
+    from tstbi_ros.groundmotion.scenario_file import write_scenario
+    from tstbi_ros.model.crossing import crossing_setup
     from tstbi_ros.model.irregularity import sample_irregularity
     from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.train import build_consist
-    from tstbi_ros.pipeline import crossing_setup, write_scenario
     from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
     from tstbi_ros.safety.policy import load_policy

@@ -1,0 +1,228 @@
+"""The safety decision loop, once, without ROS: what the safety node knows of its inputs, the
+conditions they raise and the advisory policy over them. The safety node drives it from its
+callbacks on the wall clock; ``tstbi closed-loop`` drives it from the model, on model time,
+so "the closed loop decides as the pipeline" holds by construction.
+
+Every input comes with ``now``, the driver's clock (s): ages, silences and alert lifetimes are
+measured on it. The indices, the hold times and the look-ahead period run on model time.
+Nothing it cannot trust reads as PROCEED: before the first trusted response, and whenever an
+input is missing, stale, NaN or inconsistent, the fail-safe conditions of the policy hold
+(``triggers.health_conditions``); an alert not yet assessed holds PROCEED back
+(``triggers.assessment_conditions``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from tstbi_ros.codes import ResponseStatus
+from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
+from tstbi_ros.safety.ground import StationRecords
+from tstbi_ros.safety.indices import IndexState, ResponseSample, SafetyMonitor
+from tstbi_ros.safety.policy import CAUTION, PolicyConfig
+from tstbi_ros.safety.triggers import (
+    AlertSeen,
+    Health,
+    alert_conditions,
+    assessment_conditions,
+    health_conditions,
+    index_conditions,
+    lookahead_conditions,
+    unsafe_reason,
+)
+
+TRAIN_PROBLEM_HOLD_S = 2.0  # a TrainState problem is held this long (driver's clock)
+
+
+@dataclass(frozen=True)
+class LookaheadRequest:
+    """A target-speed search the decider asks for: at model time ``t_s``, the leading axle at
+    ``chainage_m``, at ``speed_mps``."""
+
+    t_s: float
+    chainage_m: float
+    speed_mps: float
+
+
+class Decider:
+    def __init__(
+        self,
+        cfg: PolicyConfig,
+        records: StationRecords,
+        monitor: SafetyMonitor | None,
+        *,
+        limit_error: str = "",
+        lookahead_available: bool = False,
+    ) -> None:
+        self.cfg = cfg
+        self.records = records
+        self.monitor = monitor  # None: no limit set (the limit error is said)
+        self.limit_error = limit_error
+        self.lookahead_available = lookahead_available
+        self.model_time = 0.0
+        self.last_response_at = math.nan
+        self.last_model_time = -math.inf  # of the last trusted response
+        self.response_status = int(ResponseStatus.OK)
+        self.response_detail = ""
+        self.response_problem = ""
+        self.gm_last_at: dict[str, float] = {}
+        self.gm_ended: set[str] = set()
+        self.alerts: list[tuple[float, AlertSeen]] = []
+        self.train_problem = ""
+        self.train_problem_at = -math.inf
+        self.last_train_at = math.nan
+        self.states: list[IndexState] = []
+        self.index_conds: list[Condition] = []
+        self.target_mps = math.nan  # from the look-ahead; lowest so far in this event
+        self.current_unsafe = ""  # the last look-ahead's verdict on the current speed
+        self.lookahead_since = -math.inf  # driver's clock: start of the newest answered search
+        self.last_lookahead_t = -math.inf  # model time of the last search asked for
+        self.lookahead_busy = False
+        self.policy = AdvisoryPolicy(cfg.indices.hold_s, self._conditions(-math.inf)[0])
+
+    # -- inputs -------------------------------------------------------------------------------
+    def response(
+        self,
+        sample: ResponseSample,
+        now: float,
+        *,
+        status: int = ResponseStatus.OK,
+        detail: str = "",
+        problem: str = "",
+    ) -> LookaheadRequest | None:
+        """A model response (``problem``: what the driver found wrong with its envelope, e.g. a
+        stale stamp). Returns the look-ahead search to start now, if one is due."""
+        self.last_response_at = now
+        self.response_status, self.response_detail = int(status), detail
+        problem = problem or sample.problem()
+        if not problem and sample.t_s <= self.last_model_time:
+            problem = (
+                f"model_time_s {sample.t_s} s does not advance (last {self.last_model_time} s)"
+            )
+        self.response_problem = problem
+        if problem or self.monitor is None or status == ResponseStatus.DIVERGED:
+            self.index_conds = []
+            return None
+        self.last_model_time = self.model_time = sample.t_s
+        try:
+            self.states = self.monitor.update(sample)
+        except ValueError as exc:  # sizes changed, irregular sampling: not trusted
+            self.response_problem = str(exc)
+            self.index_conds = []
+            return None
+        self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
+        return self._lookahead_due(sample, now)
+
+    def ground(self, station_id: str, accepted: bool, ended: bool, now: float) -> None:
+        """A GroundMotion block was offered to ``records`` (by the driver): a station is live
+        only while its blocks are taken."""
+        if station_id not in self.records.ids:
+            return  # an unknown station says nothing about the known ones
+        if accepted:
+            self.gm_last_at[station_id] = now
+        if ended:
+            self.records.end_station(station_id)
+            self.gm_ended.add(station_id)
+
+    def alert(self, alert: AlertSeen) -> None:
+        """An earthquake alert (``alert.received_s`` on the driver's clock)."""
+        self.alerts.append((alert.received_s, alert))
+
+    def train_state(self, problem: str, now: float) -> None:
+        """A TrainState, believed ('' ) or not (the problem)."""
+        if problem:
+            self.train_problem, self.train_problem_at = problem, now
+        else:
+            self.last_train_at = now
+
+    def lookahead_result(self, target_mps: float, tried: list, started_at: float) -> None:
+        """A search has answered (``started_at``: when it began, on the driver's clock)."""
+        self.target_mps = (
+            target_mps if math.isnan(self.target_mps) else min(self.target_mps, target_mps)
+        )
+        self.current_unsafe = unsafe_reason(tried, target_mps)
+        self.lookahead_since = started_at
+        self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
+
+    def fail(self, text: str) -> Advisory | None:
+        """The safety loop's own unexpected failure: the configured level (STOP, latched)."""
+        level = self.cfg.fail_safe.safety_failed
+        return self.policy.update(
+            self.model_time, [Condition(level, level, "safety_failed", text)]
+        )
+
+    def acknowledge(self, sequence: int, operator: str):
+        """Dispatch acknowledges a latched STOP: (accepted, message, new advisory or None)."""
+        rel = self.cfg.stop_release
+        subsided, why = self.records.subsided(rel.quiet_window_s, rel.subsided_pga_mps2)
+        return self.policy.acknowledge(sequence, subsided, why, operator)
+
+    # -- decisions ----------------------------------------------------------------------------
+    def decide(self, now: float) -> Advisory | None:
+        """The new advisory if the conditions at ``now`` change it, else None."""
+        return self.policy.update(self.model_time, self._conditions(now))
+
+    def _lookahead_due(self, sample: ResponseSample, now: float) -> LookaheadRequest | None:
+        """Search the target speed ahead of need: while an alert is active or an index stands
+        at CAUTION or above, so that a REDUCE_SPEED finds its target ready (or soon); at most
+        one search per ``period_s`` of model time; none under a latched STOP (nothing to
+        change until dispatch acknowledges) or while one runs."""
+        if not self.lookahead_available or self.lookahead_busy or self.policy.current.latched:
+            return None
+        self._expire_alerts(now)
+        concern = any(c.level >= CAUTION and c.cause != "waiting" for c in self.index_conds)
+        if not (concern or self.alerts):
+            return None
+        if sample.t_s - self.last_lookahead_t < self.cfg.lookahead.period_s:
+            return None
+        self.last_lookahead_t = sample.t_s
+        return LookaheadRequest(sample.t_s, sample.chainage_m, sample.speed_mps)
+
+    def _expire_alerts(self, now: float) -> None:
+        life = self.cfg.fail_safe.alert_active_s
+        self.alerts = [(at, a) for at, a in self.alerts if now - at <= life]
+
+    def health(self, now: float) -> Health:
+        fs = self.cfg.fail_safe
+        self._expire_alerts(now)
+        n = len(self.records.ids)
+        gm_seen = len(self.gm_last_at) == n  # every station has delivered
+        live = {s: at for s, at in self.gm_last_at.items() if s not in self.gm_ended}
+        gm_age = math.inf  # nothing from some station yet
+        if gm_seen:
+            gm_age = now - min(live.values()) if live else 0.0  # all ended: nothing is late
+        if now - self.train_problem_at > TRAIN_PROBLEM_HOLD_S:
+            self.train_problem = ""
+        seen = math.isfinite(self.last_response_at)
+        train_seen = math.isfinite(self.last_train_at)
+        problems = self.records.problems(fs.ground_motion_timeout_s)
+        return Health(
+            limit_set_error=self.limit_error,
+            responses_seen=seen,
+            response_age_s=now - self.last_response_at if seen else math.inf,
+            response_status=self.response_status,
+            response_detail=self.response_detail,
+            response_problem=self.response_problem,
+            ground_motion_seen=gm_seen,
+            ground_motion_age_s=gm_age,
+            ground_motion_silent=tuple(
+                sorted(s for s, at in live.items() if now - at > fs.ground_motion_timeout_s)
+            ),
+            alert_active=bool(self.alerts),
+            train_state_problem=self.train_problem,
+            streams_ended=gm_seen and len(self.gm_ended) == n,
+            ground_motion_problems=tuple(
+                f"{s}: {why}" for s, why in sorted(problems.items()) if s not in self.gm_ended
+            ),
+            train_state_seen=train_seen,
+            train_state_age_s=now - self.last_train_at if train_seen else math.inf,
+        )
+
+    def _conditions(self, now: float) -> list[Condition]:
+        conds = health_conditions(self.health(now), self.cfg) + list(self.index_conds)
+        alerts = [a for _, a in self.alerts]
+        conds += alert_conditions(alerts, self.cfg)
+        conds += lookahead_conditions(self.current_unsafe, self.target_mps, self.cfg)
+        conds += assessment_conditions(alerts, self.model_time, self.lookahead_since, self.cfg)
+        return conds
