@@ -179,7 +179,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     fw, q, flags = np.zeros((n_ws, 4)), np.zeros(2 * n_ws), np.zeros(2 * n_ws, np.uint8)
     acc, qdd = np.empty_like(sim.X), np.empty_like(sim.q)
     d_loc, p = sim.d_loc.copy(), sim.p.copy()
-    bridge_end = s.span_starts_m[-1] + s.span_length_m
+    bridge_end = s.bridge_end_m
     xw = x_front + cons.axle_offsets_m
 
     def timed(fn) -> float:

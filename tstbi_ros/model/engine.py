@@ -34,6 +34,7 @@ from tstbi_ros.groundmotion.record import QUALITY_OK
 from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
+from tstbi_ros.model.seismic import highpass_sos, trapezoid_continued
 from tstbi_ros.model.simulation import DivergedError, Simulation, StepOutput, TrainPath
 from tstbi_ros.model.train import Consist
 
@@ -73,7 +74,7 @@ class StreamingSupportMotion:
         self.dt = 1.0 / sample_rate_hz
         self.n_supports = n_supports
         self.station_of_support = station_of_support
-        self._sos = signal.butter(2, highpass_hz, "highpass", fs=sample_rate_hz, output="sos")
+        self._sos = highpass_sos(highpass_hz, sample_rate_hz)
         self._zi = [
             np.zeros((self._sos.shape[0], 2, 2)) for _ in range(n_stations)
         ]  # [sec, state, y|z]
@@ -93,12 +94,8 @@ class StreamingSupportMotion:
             a = a[1:]
         prev = self._last[station] if self._last[station] is not None else rows[0]
         if a.shape[0]:
-            acc = np.vstack([prev[0:2], a])
-            dv = 0.5 * (acc[:-1] + acc[1:]) * self.dt
-            v = np.add.accumulate(np.vstack([prev[2:4], dv]), axis=0)
-            du = 0.5 * (v[:-1] + v[1:]) * self.dt
-            u = np.add.accumulate(np.vstack([prev[4:6], du]), axis=0)
-            rows.extend(np.hstack([a, v[1:], u[1:]]))
+            v, u = trapezoid_continued(prev[0:2], prev[2:4], prev[4:6], a, self.dt)
+            rows.extend(np.hstack([a, v, u]))
         self._last[station] = rows[-1]
         self._rec[station].extend(rows)
 

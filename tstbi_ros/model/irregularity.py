@@ -146,3 +146,28 @@ def sample_irregularity(
         ramp = np.where(x < taper_m, 0.5 - 0.5 * np.cos(np.pi * np.minimum(x / taper_m, 1)), 1)
         out = [o * ramp for o in out]
     return TrackIrregularity(x0_m, dx, *out)
+
+
+def line_irregularity(
+    line_end_m: float,
+    start_m: float,
+    *,
+    level: str = "low",
+    seed: int = 1,
+    wavelength_min_m: float | None = None,
+    wavelength_max_m: float | None = None,
+) -> TrackIrregularity:
+    """The track under a run that starts with the leading axle at ``start_m``: the sample
+    from 1 m ahead of it to the end of the modelled line, faded in over 30 m, so every wheel
+    starts on smooth track and meets the taper in turn. One definition for the simulator,
+    the look-ahead's what-ifs, the closed loop and ``tstbi simulate``: the what-ifs see the
+    track the live run sees."""
+    return sample_irregularity(
+        line_end_m - start_m,
+        level=level,
+        seed=seed,
+        x0_m=start_m + 1.0,
+        wavelength_min_m=wavelength_min_m,
+        wavelength_max_m=wavelength_max_m,
+        taper_m=30.0,
+    )

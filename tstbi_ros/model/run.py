@@ -44,7 +44,7 @@ import numpy as np
 from tstbi_ros.datafiles import DataFileError, load_toml, reject_unknown, require
 from tstbi_ros.groundmotion.scenario import load_scenario
 from tstbi_ros.groundmotion.units import STANDARD_GRAVITY_MPS2
-from tstbi_ros.model.irregularity import sample_irregularity
+from tstbi_ros.model.irregularity import line_irregularity
 from tstbi_ros.model.modal import ModalStructure, build_modal
 from tstbi_ros.model.params import load_bridge, load_track
 from tstbi_ros.model.params import replace as params_replace
@@ -198,7 +198,7 @@ def run_scenario(
         )
     modal = default_modal(bridge_doc.get("file"), bridge_doc.get("track_file"), approach)
     s = modal.structure
-    bridge_end = s.span_starts_m[-1] + s.span_length_m
+    bridge_end = s.bridge_end_m
     if "speed_profile" in tr:
         prof = np.asarray(tr["speed_profile"], dtype=float)
         if prof.ndim != 2 or prof.shape[1] != 2 or np.any(prof[:, 1] < 0):
@@ -225,15 +225,13 @@ def run_scenario(
     level = require(trk, "irregularity", f"{source} [track]", str, default="low")
     irr = None
     if level != "none":
-        x0 = start + 1.0  # every wheel starts on smooth track and meets the taper in turn
-        irr = sample_irregularity(
-            s.line_x_m[-1] - x0,
+        irr = line_irregularity(
+            s.line_x_m[-1],
+            start,
             level=level,
             seed=int(trk.get("seed", 1)),
-            x0_m=x0,
             wavelength_min_m=trk.get("wavelength_min_m"),
             wavelength_max_m=trk.get("wavelength_max_m"),
-            taper_m=30.0,
         )
     sim_doc = doc.get("simulation", {})
     reject_unknown(sim_doc, {"dt_s", "duration_s", "output_every"}, f"{source} [simulation]")

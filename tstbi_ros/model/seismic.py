@@ -14,15 +14,29 @@ import numpy as np
 from scipy import signal
 
 
+def highpass_sos(highpass_hz: float, sample_rate_hz: float) -> np.ndarray:
+    """The second-order Butterworth high-pass that keeps the integrated ground displacement
+    from drifting (sections for ``scipy.signal.sosfilt``)."""
+    return signal.butter(2, highpass_hz, "highpass", fs=sample_rate_hz, output="sos")
+
+
+def trapezoid_continued(
+    a_prev: np.ndarray, v_prev: np.ndarray, u_prev: np.ndarray, a: np.ndarray, dt_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and displacement at the samples ``a`` (n, m) by the trapezoidal rule, going
+    on from the previous sample's (a, v, u) (m,): sums in sample order, so a stream split
+    into blocks gives the same numbers as one array (the streaming engine relies on it)."""
+    acc = np.vstack([a_prev, a])
+    v = np.add.accumulate(np.vstack([v_prev, 0.5 * (acc[:-1] + acc[1:]) * dt_s]), axis=0)
+    u = np.add.accumulate(np.vstack([u_prev, 0.5 * (v[:-1] + v[1:]) * dt_s]), axis=0)
+    return v[1:], u[1:]
+
+
 def _integrated(a: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and displacement by the trapezoidal rule from rest."""
-    v = np.concatenate(
-        [np.zeros((1, a.shape[1])), np.cumsum(0.5 * (a[1:] + a[:-1]) * dt_s, axis=0)]
-    )
-    u = np.concatenate(
-        [np.zeros((1, a.shape[1])), np.cumsum(0.5 * (v[1:] + v[:-1]) * dt_s, axis=0)]
-    )
-    return v, u
+    """Velocity and displacement by the trapezoidal rule from rest at the first sample."""
+    rest = np.zeros((1, a.shape[1]))
+    v, u = trapezoid_continued(a[0], rest[0], rest[0], a[1:], dt_s)
+    return np.vstack([rest, v]), np.vstack([rest, u])
 
 
 @dataclass(frozen=True)
@@ -43,8 +57,7 @@ class SupportMotion:
     ) -> SupportMotion:
         a = np.asarray(accel, dtype=float)
         if a.shape[0] > 30 and highpass_hz > 0:
-            sos = signal.butter(2, highpass_hz, "highpass", fs=1.0 / dt_s, output="sos")
-            a = signal.sosfiltfilt(sos, a, axis=0)
+            a = signal.sosfiltfilt(highpass_sos(highpass_hz, 1.0 / dt_s), a, axis=0)
         return SupportMotion(t0_s, dt_s, a, *_integrated(a, dt_s))
 
     @staticmethod
@@ -56,8 +69,7 @@ class SupportMotion:
         a window that ends in strong motion (a what-if), where the zero-phase filter of
         :meth:`from_accelerations` rings at the end."""
         a = np.asarray(accel, dtype=float)
-        sos = signal.butter(2, highpass_hz, "highpass", fs=1.0 / dt_s, output="sos")
-        a = signal.sosfilt(sos, a, axis=0)
+        a = signal.sosfilt(highpass_sos(highpass_hz, 1.0 / dt_s), a, axis=0)
         return SupportMotion(t0_s, dt_s, a, *_integrated(a, dt_s))
 
     @staticmethod

@@ -327,7 +327,7 @@ class Simulation:
                 self._qs_w[c, out, 2 * support + col] = 1.0
         disp = self._phi_w @ self.q + self._qs_w @ ug
         vel = self._phi_w @ self.qd + self._qs_w @ vg
-        on_bridge = (x_w >= 0.0) & (x_w <= s.span_starts_m[-1] + s.span_length_m)
+        on_bridge = (x_w >= 0.0) & (x_w <= s.bridge_end_m)
         return disp, vel, on_bridge
 
     # -- forces and accelerations --------------------------------------------------------------
@@ -498,7 +498,7 @@ class Simulation:
         o_r = np.zeros((n_out, self._resp_modal.shape[0]))
         o_a = np.zeros((n_out, 2 * self._spans))
         tr = tracker or PeakTracker(self.p, np.inf)
-        bridge_end = s.span_starts_m[-1] + s.span_length_m
+        bridge_end = s.bridge_end_m
         done, written, x, diverged = advance_steps(
             n_steps,
             self.steps,

@@ -61,6 +61,11 @@ class Structure:
     def n_supports(self) -> int:
         return self.k_support.shape[1] // 2
 
+    @property
+    def bridge_end_m(self) -> float:
+        """Chainage of the far abutment (the bridge runs from 0 to here)."""
+        return float(self.span_starts_m[-1] + self.span_length_m)
+
 
 class _Assembler:
     def __init__(self) -> None:

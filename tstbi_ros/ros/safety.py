@@ -138,7 +138,7 @@ class SafetyNode(Node):
         self.consist = build_consist(p["cars"] or None)
         self.modal = default_modal(None, None, p["approach_length_m"] or None)
         s = self.modal.structure
-        self.bridge_end_m = s.span_starts_m[-1] + s.span_length_m
+        self.bridge_end_m = s.bridge_end_m
         self.monitor = (
             SafetyMonitor(self.limits, self.bridge_end_m, -self.consist.axle_offsets_m[-1])
             if self.limits

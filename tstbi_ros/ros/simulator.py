@@ -25,7 +25,7 @@ from tstbi_msgs.msg import GroundMotion, TrainResponse, TrainState
 from tstbi_ros.control.train_state import train_state_problem
 from tstbi_ros.groundmotion.scenario import load_scenario
 from tstbi_ros.model.engine import STATUS_DIVERGED, StreamingEngine
-from tstbi_ros.model.irregularity import sample_irregularity
+from tstbi_ros.model.irregularity import line_irregularity
 from tstbi_ros.model.run import default_modal
 from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
@@ -76,13 +76,11 @@ class SimulatorNode(Node):
         modal = default_modal(None, None, p["approach_length_m"] or None)
         irr = None
         if p["irregularity"] != "none":
-            length = modal.structure.line_x_m[-1] - p["start_m"]
-            irr = sample_irregularity(
-                length,
+            irr = line_irregularity(
+                modal.structure.line_x_m[-1],
+                p["start_m"],
                 level=p["irregularity"],
                 seed=p["irregularity_seed"],
-                x0_m=p["start_m"] + 1.0,
-                taper_m=30.0,
             )
         every = max(1, round(1.0 / (p["publish_rate_hz"] * p["dt_s"])))
         self.engine = StreamingEngine(

@@ -89,9 +89,7 @@ def run_closed_loop(
         output_every=RESPONSE_EVERY,
     )
     s = modal.structure
-    monitor = SafetyMonitor(
-        limits, s.span_starts_m[-1] + s.span_length_m, -consist.axle_offsets_m[-1]
-    )
+    monitor = SafetyMonitor(limits, s.bridge_end_m, -consist.axle_offsets_m[-1])
     records = StationRecords(stations, fs, wave_delays_s=scenario.wave_delays_s)
     detectors = [StationDetector(1.0 / fs, default_alert_config()) for _ in stations]
     train = TrainControl(braking, start_m, speed_mps)
@@ -100,7 +98,7 @@ def run_closed_loop(
     # time of the sample it carries, so nothing is ever late or silent here
     decider = Decider(policy, records, monitor, lookahead_available=lookahead is not None)
     tail_offset = consist.axle_offsets_m[-1]
-    bridge_end = s.span_starts_m[-1] + s.span_length_m
+    bridge_end = s.bridge_end_m
     result = ClosedLoopResult([decider.policy.current], {})
     ts, vs = [], []
     n_end = round(duration_s * fs)
@@ -196,7 +194,7 @@ def compare_loops(
     from tstbi_ros.groundmotion.scenario import load_scenario
     from tstbi_ros.groundmotion.scenario_file import write_scenario
     from tstbi_ros.model.crossing import crossing_setup
-    from tstbi_ros.model.irregularity import sample_irregularity
+    from tstbi_ros.model.irregularity import line_irregularity
     from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.train import build_consist
     from tstbi_ros.safety.limits import load_limit_set
@@ -213,9 +211,7 @@ def compare_loops(
     s = modal.structure
     duration = crossing.seconds
     # the simulator node's sample (its defaults: low, seed 1, from the start chainage)
-    irr = sample_irregularity(
-        s.line_x_m[-1] - start, level="low", seed=1, x0_m=start + 1.0, taper_m=30.0
-    )
+    irr = line_irregularity(s.line_x_m[-1], start, level="low", seed=1)
     policy, limits = load_policy(), load_limit_set()
     la = (
         build_lookahead(

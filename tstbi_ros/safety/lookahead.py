@@ -58,7 +58,7 @@ class SpeedLookahead:
         self.dt, self.every = dt_s, output_every
         s = modal.structure
         self.support_x = np.arange(s.n_supports) * s.span_length_m
-        self.bridge_end = s.span_starts_m[-1] + s.span_length_m
+        self.bridge_end = s.bridge_end_m
         self.p_static = consist.static_wheel_loads()
 
     def run(
@@ -291,7 +291,7 @@ class LookaheadSetup:
 
 
 def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
-    from tstbi_ros.model.irregularity import sample_irregularity
+    from tstbi_ros.model.irregularity import line_irregularity
     from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.train import build_consist
     from tstbi_ros.safety.limits import load_limit_set
@@ -300,12 +300,11 @@ def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
     modal = default_modal(None, None, setup.approach_length_m)
     irr = None
     if setup.irregularity != "none":  # the simulator's sample: same origin, length and seed
-        irr = sample_irregularity(
-            modal.structure.line_x_m[-1] - setup.start_m,
+        irr = line_irregularity(
+            modal.structure.line_x_m[-1],
+            setup.start_m,
             level=setup.irregularity,
             seed=setup.irregularity_seed,
-            x0_m=setup.start_m + 1.0,
-            taper_m=30.0,
         )
     return SpeedLookahead(
         modal,
