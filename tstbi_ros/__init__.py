@@ -1,6 +1,11 @@
 """tstbi_ros: online train-slab track-bridge interaction under earthquake, on ROS 2 Jazzy.
 
-Subpackages: ``bag`` (rosbag2/MCAP files, no ROS), ``ros`` (thin rclpy nodes, launcher).
+Subpackages, from the core outwards (a package imports only those before it):
+``codes`` (the message codes as enums), ``bag`` (rosbag2/MCAP files), ``groundmotion``
+(records, processing, synthetic and spatially varying motions, on-site alerts), ``model``
+(the TSTBI model and its streaming engine), ``control`` (train braking), ``safety`` (indices,
+reliability, the decision loop, look-ahead) - all without ROS - then ``ros`` (thin rclpy
+nodes, launcher, recorder, player), ``pipeline`` and ``demo``, ``bench`` and ``cli``.
 All quantities are SI (ROS REP 103) unless a name says otherwise.
 """
 

@@ -1,6 +1,6 @@
 """``tstbi pipeline``: one crossing of the default bridge by the whole system, as separate
 processes - ground motion, simulator, safety, train and recorder - with every topic recorded
-(rosbag2 MCAP) and the advisory timeline printed (issue 6).
+(rosbag2 MCAP) and the advisory timeline printed.
 
 The earthquake starts as the train enters the bridge (seed 000): the stream's first sample
 is model time 0 with the leading axle 5 m before the first abutment. The run covers the

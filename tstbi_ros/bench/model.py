@@ -1,6 +1,6 @@
 """``tstbi bench``: the reference scenario on one core, and the accuracy of its time step.
 
-Reference (issue 5): 8-car consist (M + 6 T + M), 15 x 32 m bridge on 20 m piers with slab
+Reference: 8-car consist (M + 6 T + M), 15 x 32 m bridge on 20 m piers with slab
 track, the full 3-D model, German low-disturbance irregularities, El Centro 1940 (three
 components) scaled to 0.2 g at every support, 300 km/h, the whole passage. The real-time
 factor is simulated seconds per wall second of the time stepping (the modal basis is built

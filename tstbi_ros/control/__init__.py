@@ -1,1 +1,2 @@
-"""Train control emulation (issue 6): how a train answers speed advisories. No ROS here."""
+"""Train control emulation: how a train answers speed advisories, and which TrainState
+it is believed. No ROS here."""

@@ -1,6 +1,10 @@
-"""The train-slab track-bridge interaction (TSTBI) model core: plain numpy/scipy, no ROS.
+"""The train-slab track-bridge interaction (TSTBI) model: plain numpy/scipy/numba, no ROS.
 
-So far: Euler-Bernoulli beam elements and assembly, Newmark integration of linear structures,
-the Fryba moving-load closed form, and German track-irregularity samples (issue 4 in
-progress: vehicles, contact, track and bridge coupling are next).
+Beam elements and the structure (rail, slab, girder, piers; ``beam``, ``structure``), its
+modes (``modes``, ``modal``), the vehicles and consist (``vehicle``, ``train``), wheel-rail
+contact (``contact``, ``wheelrail``, ``kernels``), track irregularities (``irregularity``),
+support motion (``seismic``), the coupled simulation and its compiled step (``simulation``,
+``stepper``), the streaming engine on live ground motion (``engine``), the crossing setup
+(``crossing``), closed forms for tests (``fryba``, ``newmark``) and ``tstbi simulate``
+(``run``).
 """

@@ -1,4 +1,4 @@
-"""The fused time step: many steps of the coupled system in one compiled call (issue 5).
+"""The fused time step: many steps of the coupled system in one compiled call.
 
 :meth:`Simulation.step` spells one step out in Python over the compiled pieces of
 ``kernels.py``; its overhead (array allocation, dispatch, small matrix products) was about

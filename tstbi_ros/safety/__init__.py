@@ -1,2 +1,3 @@
-"""Running safety: indices, their evaluation rules and limits, dynamic reliability and the
-advisory policy (issue 6). Plain Python over numpy/scipy; nothing here imports ROS."""
+"""Running safety: indices, their evaluation rules and limits, dynamic reliability, the
+advisory policy, the decision loop (``decider``) and the look-ahead. Plain Python over
+numpy/scipy; nothing here imports ROS."""

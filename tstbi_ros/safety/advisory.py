@@ -1,4 +1,4 @@
-"""The advisory state machine: conditions in, graded advisories out (issue 6).
+"""The advisory state machine: conditions in, graded advisories out.
 
 Each :class:`Condition` demands a level with the raising thresholds (``level``) and with the
 clearing thresholds (``hold_level``, at least ``level``): the gap between them is the

@@ -131,17 +131,8 @@ def run_closed_loop(
             if o.t_s > duration_s:
                 break
             train.advance(o.t_s)
-            sample = ResponseSample(
-                t_s=o.t_s,
-                chainage_m=o.front_m,
-                speed_mps=engine.path.speed(o.t_s),
-                n_cars=consist.n_cars,
-                p_n=o.p_n,
-                q_n=o.q_n,
-                p_static_n=p_static,
-                h_n=o.h_n,
-                carbody_y_mps2=o.carbody_acc_y,
-                carbody_z_mps2=o.carbody_acc_z,
+            sample = ResponseSample.from_step(
+                o, engine.path.speed(o.t_s), consist.n_cars, p_static
             )
             request = decider.response(sample, o.t_s, status=engine.status, detail=engine.detail)
             if request is not None:  # answered at once: as if computed in no time

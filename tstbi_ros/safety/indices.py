@@ -1,5 +1,5 @@
 """The running-safety indices of one train from its model responses, evaluated by the rules
-of a limit set, with their peaks, locations and first-passage reliability (issue 6).
+of a limit set, with their peaks, locations and first-passage reliability.
 
 Per sample (signed signals; the limit applies to |x| for two-sided indices):
 - derailment factor Q/P per wheel (seed 002 eq. 12): a wheel under 5 % of its static load
@@ -46,6 +46,25 @@ class ResponseSample:
     h_n: np.ndarray
     carbody_y_mps2: np.ndarray
     carbody_z_mps2: np.ndarray
+
+    @classmethod
+    def from_step(
+        cls, out, speed_mps: float, n_cars: int, p_static_n: np.ndarray
+    ) -> ResponseSample:
+        """The sample of one step output of the model (``model.simulation.StepOutput``), as
+        the simulator node publishes it."""
+        return cls(
+            t_s=out.t_s,
+            chainage_m=out.front_m,
+            speed_mps=speed_mps,
+            n_cars=n_cars,
+            p_n=out.p_n,
+            q_n=out.q_n,
+            p_static_n=p_static_n,
+            h_n=out.h_n,
+            carbody_y_mps2=out.carbody_acc_y,
+            carbody_z_mps2=out.carbody_acc_z,
+        )
 
     def problem(self) -> str:
         """Why this sample cannot be trusted; empty if it can."""

@@ -1,5 +1,5 @@
 """The REDUCE_SPEED target from the model: what-if runs of the coupled TSTBI core at candidate
-speeds over a look-ahead horizon (issue 6).
+speeds over a look-ahead horizon.
 
 A what-if at speed v starts ``warmup_s`` before the newest ground-motion sample, with the
 train running at v so that its leading axle is where the train is now, the cars moving with
@@ -119,18 +119,7 @@ class SpeedLookahead:
             return WhatIf(speed_mps, dict.fromkeys(peaks, np.inf), False, 0.0)
         for o in outs:
             states = monitor.update(
-                ResponseSample(
-                    o.t_s,
-                    o.front_m,
-                    path.speed(o.t_s),
-                    self.consist.n_cars,
-                    o.p_n,
-                    o.q_n,
-                    self.p_static,
-                    o.h_n,
-                    o.carbody_acc_y,
-                    o.carbody_acc_z,
-                )
+                ResponseSample.from_step(o, path.speed(o.t_s), self.consist.n_cars, self.p_static)
             )
             if o.t_s + t0 < t_count:
                 continue
