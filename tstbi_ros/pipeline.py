@@ -149,7 +149,7 @@ def run_pipeline(
     from tstbi_ros.datafiles import DataFileError
     from tstbi_ros.groundmotion.errors import GroundMotionError
     from tstbi_ros.groundmotion.scenario import load_scenario
-    from tstbi_ros.model.run import default_modal
+    from tstbi_ros.model.basis import default_modal
 
     scenario = write_scenario(out, record, pga_g, base=scenario_name)
     try:  # the record is read here, before any node starts: a bad file is said at once

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tstbi_ros.model.run import default_modal, run_scenario
+from tstbi_ros.model.basis import default_modal
+from tstbi_ros.model.run import run_scenario
 
 
 def run(**sections):

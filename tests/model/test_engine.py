@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from tstbi_ros.groundmotion.scenario import load_scenario
+from tstbi_ros.model.basis import default_modal
 from tstbi_ros.model.engine import STATUS_DEGRADED, STATUS_OK, StreamingEngine
 from tstbi_ros.model.irregularity import sample_irregularity
-from tstbi_ros.model.run import default_modal
 from tstbi_ros.model.train import build_consist
 
 SECONDS = 0.6

@@ -33,8 +33,8 @@ def test_irregularity_kernel_matches_profiles():
 
 def test_wheelset_force_kernel_matches_numpy_twin():
     """The same run (irregularities, earthquake) through the compiled and the numpy path."""
+    from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.irregularity import sample_irregularity
-    from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.seismic import SupportMotion
     from tstbi_ros.model.simulation import Simulation, TrainPath
     from tstbi_ros.model.train import build_consist
@@ -101,8 +101,8 @@ def test_vehicle_and_modal_kernels_match_numpy():
 
 
 def _short_run(cars, start_m, speed_mps, kernels=True):
+    from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.irregularity import sample_irregularity
-    from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.seismic import SupportMotion
     from tstbi_ros.model.simulation import Simulation, TrainPath
     from tstbi_ros.model.train import build_consist

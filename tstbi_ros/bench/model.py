@@ -54,7 +54,8 @@ def run_model_bench(as_json: bool = False, dt_s: float = 2.0e-4) -> int:
     # one core: set before numpy loads (the CLI imports it only here)
     for key in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(key, "1")
-    from tstbi_ros.model.run import default_modal, run_scenario
+    from tstbi_ros.model.basis import default_modal
+    from tstbi_ros.model.run import run_scenario
 
     t0 = time.perf_counter()
     default_modal()  # the modal basis: built once, cached for the runs below
@@ -144,6 +145,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     ``n_calls`` times from Python (about 0.3 us of dispatch each, included)."""
     import numpy as np
 
+    from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.irregularity import sample_irregularity
     from tstbi_ros.model.kernels import (
         irregularity_at,
@@ -152,7 +154,6 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
         wheelset_forces,
         zhai_predict,
     )
-    from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.simulation import WS, Simulation, TrainPath
     from tstbi_ros.model.stepper import _wheel_kinematics
     from tstbi_ros.model.train import build_consist

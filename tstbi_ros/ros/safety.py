@@ -118,7 +118,7 @@ class SafetyNode(Node):
             self.limit_error = str(exc)
             self.get_logger().error(self.limit_error)
         from tstbi_ros.groundmotion.scenario import load_scenario
-        from tstbi_ros.model.run import default_modal
+        from tstbi_ros.model.basis import default_modal
         from tstbi_ros.model.train import build_consist
 
         scenario = load_scenario(p["scenario"] or None)

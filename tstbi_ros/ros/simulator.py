@@ -24,9 +24,9 @@ from tstbi_msgs.msg import GroundMotion, TrainResponse, TrainState
 
 from tstbi_ros.control.train_state import train_state_problem
 from tstbi_ros.groundmotion.scenario import load_scenario
+from tstbi_ros.model.basis import default_modal
 from tstbi_ros.model.engine import STATUS_DIVERGED, StreamingEngine
 from tstbi_ros.model.irregularity import line_irregularity
-from tstbi_ros.model.run import default_modal
 from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.faults import InputFaults, guarded

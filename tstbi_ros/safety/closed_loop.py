@@ -184,9 +184,9 @@ def compare_loops(
 
     from tstbi_ros.groundmotion.scenario import load_scenario
     from tstbi_ros.groundmotion.scenario_file import write_scenario
+    from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.crossing import crossing_setup
     from tstbi_ros.model.irregularity import line_irregularity
-    from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.train import build_consist
     from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead

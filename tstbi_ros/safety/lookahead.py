@@ -280,8 +280,8 @@ class LookaheadSetup:
 
 
 def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
+    from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.irregularity import line_irregularity
-    from tstbi_ros.model.run import default_modal
     from tstbi_ros.model.train import build_consist
     from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.policy import load_policy
