@@ -102,3 +102,21 @@ def test_closed_loop_command_prints_both_loops():
         assert levels[0] == "CAUTION" and "STOP" in levels, levels
         assert res[name]["peak_ratios"]["wheelset_lateral_force"] > 1.0
     assert res["closed_loop"]["final_speed_kmh"] < res["open_loop"]["final_speed_kmh"]
+
+
+def test_the_lookahead_plan_brakes_as_the_train_node():
+    """The look-ahead's closed-form plan and the train node's stepped braking are two
+    descriptions of one REDUCE_SPEED: the same parameters (the policy's look-ahead braking is
+    the train node's default) and the same trajectory, within 2 cm over 50 s."""
+    from tstbi_ros.control.braking import REDUCE_SPEED, BrakingParams, TrainControl
+    from tstbi_ros.safety.policy import load_policy
+
+    la = load_policy().lookahead
+    params = BrakingParams()
+    assert (la.service_brake_mps2, la.brake_delay_s) == (params.service_mps2, params.delay_s)
+    plan = BrakingPlan(0.0, -1000.0, 80.0, 60.0, la.service_brake_mps2, la.brake_delay_s)
+    train = TrainControl(params, -1000.0, 80.0)
+    train.advise(0.0, REDUCE_SPEED, 60.0)
+    for t in np.arange(0.5, 50.0, 0.5):
+        train.advance(t)
+        assert train.x == pytest.approx(plan.position_at(t), abs=0.02), t
