@@ -410,3 +410,24 @@ def test_no_packet_leaves_the_loopback_while_nodes_talk(spawn):
         if deltas[-1] == 0:
             break
     assert min(deltas) == 0, deltas
+
+
+def test_the_train_takes_an_advisory_it_cannot_understand_as_stop(spawn, feeder):
+    from tstbi_ros.ros.qos import ADVISORY_QOS
+
+    train = spawn("node", "train")
+    wait_for_text(train, "braking", timeout=60)
+    pub = feeder.node.create_publisher(feeder.SpeedAdvisory, "/speed_advisory", ADVISORY_QOS)
+    end = time.monotonic() + 10
+    while pub.get_subscription_count() < 1 and time.monotonic() < end:
+        feeder.spin(0.05)
+    bad = feeder.SpeedAdvisory()
+    bad.train_id, bad.level, bad.sequence = "T1", 7, 4
+    bad.target_speed_mps = math.nan
+    pub.publish(bad)
+    end = time.monotonic() + 10
+    while "not understood" not in train.output() and time.monotonic() < end:
+        feeder.spin(0.05)
+    assert "advisory #4 not understood (unknown level 7): STOP" in train.output()
+    assert "bad message #1 on /speed_advisory from T1" in train.output()
+    assert train.p.poll() is None
