@@ -1,16 +1,21 @@
-"""Parameter files shipped with the package (``tstbi_ros/data/**.toml``), loaded once.
-
-Validation helpers raise :class:`DataFileError` naming the file, the key path and the value.
+"""Parameter files shipped with the package (``tstbi_ros/data/**.toml``), loaded once, and the
+one validation mechanism every TOML file goes through: :func:`require` for a single key,
+:func:`from_table` for a table that fills a frozen dataclass, :func:`reject_unknown` for keys.
+Errors raise :class:`DataFileError` (or a subclass) naming the file, the key path and the value.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import fields
 from functools import cache
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 class DataFileError(ValueError):
@@ -67,3 +72,46 @@ def reject_unknown(table: dict, allowed: set[str], where: str) -> None:
         raise DataFileError(
             f"{where}: unknown key {unknown[0]!r}; expected one of {', '.join(sorted(allowed))}"
         )
+
+
+def from_table(
+    cls: type[T],
+    table: Any,
+    where: str,
+    *,
+    ranges: dict[str, tuple[float, float]] | None = None,
+    parsers: Mapping[str, Callable[[Any, str], Any]] | None = None,
+    error: type[DataFileError] = DataFileError,
+) -> T:
+    """Frozen dataclass ``cls`` from a TOML table: every field required, no other key allowed.
+    A bool field takes true/false; an int field a positive integer; a float field a finite
+    number in its range (``ranges[name]`` = (lo, hi], default (0, inf)); a field named in
+    ``parsers`` is converted by ``parsers[name](value, where_key)``. Errors are ``error``s."""
+    if not isinstance(table, dict):
+        raise error(f"{where}: expected a table")
+    try:
+        reject_unknown(table, {f.name for f in fields(cls)}, where)  # type: ignore[arg-type]
+    except DataFileError as exc:
+        raise error(str(exc)) from None
+    values: dict[str, Any] = {}
+    for f in fields(cls):  # type: ignore[arg-type]
+        if f.name not in table:
+            raise error(f"{where}: missing key {f.name!r}")
+        v = table[f.name]
+        if parsers and f.name in parsers:
+            values[f.name] = parsers[f.name](v, f"{where} {f.name}")
+        elif f.type in ("bool", bool):
+            if not isinstance(v, bool):
+                raise error(f"{where}: {f.name} = {v!r} must be true/false")
+            values[f.name] = v
+        elif f.type in ("int", int):
+            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                raise error(f"{where}: {f.name} = {v!r} must be a positive integer")
+            values[f.name] = v
+        else:
+            lo, hi = (ranges or {}).get(f.name, (0.0, math.inf))
+            ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+            if not (ok and lo < v <= hi):
+                raise error(f"{where}: {f.name} = {v!r} must be a number in ({lo:g}, {hi:g}]")
+            values[f.name] = float(v)
+    return cls(**values)

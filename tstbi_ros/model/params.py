@@ -9,31 +9,25 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, TypeVar
 
-from tstbi_ros.datafiles import DataFileError, load_packaged, load_toml, reject_unknown
+from tstbi_ros.datafiles import (
+    DataFileError,
+    from_table,
+    load_packaged,
+    load_toml,
+    reject_unknown,
+)
 
 T = TypeVar("T")
 
 
-def from_table(cls: type[T], table: Any, where: str) -> T:
-    """Build dataclass ``cls`` from a TOML table: all fields required, no others allowed."""
-    if not isinstance(table, dict):
-        raise DataFileError(f"{where}: expected a table")
-    names = {f.name for f in fields(cls)}
-    reject_unknown(table, names, where)
-    values = {}
-    for f in fields(cls):
-        if f.name not in table:
-            raise DataFileError(f"{where}: missing key {f.name!r}")
-        v = table[f.name]
-        if f.type in ("int", int):
-            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
-                raise DataFileError(f"{where}: {f.name} = {v!r} must be a positive integer")
-        elif isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-            raise DataFileError(f"{where}: {f.name} = {v!r} must be a positive number")
-        elif f.name in ("poisson_ratio", "damping_ratio") and v >= 1:
-            raise DataFileError(f"{where}: {f.name} = {v!r} must be < 1")
-        values[f.name] = int(v) if f.type in ("int", int) else float(v)
-    return cls(**values)
+def _fraction(value: Any, where: str) -> float:
+    """A ratio in (0, 1): Poisson's ratio, a damping ratio."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1:
+        raise DataFileError(f"{where} = {value!r} must be a number in (0, 1)")
+    return float(value)
+
+
+_FRACTIONS = {"poisson_ratio": _fraction, "damping_ratio": _fraction}
 
 
 @dataclass(frozen=True)
@@ -145,7 +139,7 @@ def _load(doc: dict, where: str, cls: type[T]) -> T:
         }[sub if isinstance(sub, str) else sub.__name__]
         if name not in doc:
             raise DataFileError(f"{where}: missing table [{name}]")
-        parts[name] = from_table(sub_cls, doc[name], f"{where} [{name}]")
+        parts[name] = from_table(sub_cls, doc[name], f"{where} [{name}]", parsers=_FRACTIONS)
     return cls(**parts)
 
 

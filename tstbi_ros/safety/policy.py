@@ -7,10 +7,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
 
 from tstbi_ros.codes import AdvisoryLevel
-from tstbi_ros.datafiles import load_packaged, load_toml, reject_unknown
+from tstbi_ros.datafiles import from_table, load_packaged, load_toml, reject_unknown
 from tstbi_ros.safety.errors import SafetyConfigError
 
 PROCEED, CAUTION, REDUCE_SPEED, STOP = AdvisoryLevel  # the levels, by name
@@ -111,32 +110,10 @@ def _table(doc: dict, key: str, where: str) -> dict:
     return t
 
 
-def _number(t: dict, key: str, where: str, lo: float = 0.0, hi: float = math.inf) -> float:
-    v = t.get(key)
-    if key not in t:
-        raise SafetyConfigError(f"{where}: missing key {key!r}")
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo < v <= hi:
-        raise SafetyConfigError(f"{where}: {key} = {v!r} must be a number in ({lo:g}, {hi:g}]")
-    return float(v)
-
-
 def _build(cls, t: dict, where: str, ranges: dict[str, tuple[float, float]]):
-    reject_unknown(t, {f.name for f in fields(cls)}, where)
-    values: dict[str, Any] = {}
-    for f in fields(cls):
-        if f.type in ("int", int):
-            if f.name not in t:
-                raise SafetyConfigError(f"{where}: missing key {f.name!r}")
-            values[f.name] = level_of(t[f.name], f"{where} {f.name}")
-        elif f.type in ("bool", bool):
-            if not isinstance(t.get(f.name), bool):
-                raise SafetyConfigError(
-                    f"{where}: {f.name} = {t.get(f.name)!r} must be true/false"
-                )
-            values[f.name] = t[f.name]
-        else:
-            values[f.name] = _number(t, f.name, where, *ranges.get(f.name, (0.0, math.inf)))
-    return cls(**values)
+    """One policy table through the package's one table validator (levels by name)."""
+    levels = {f.name: level_of for f in fields(cls) if f.type in ("int", int)}
+    return from_table(cls, t, where, ranges=ranges, parsers=levels, error=SafetyConfigError)
 
 
 def load_policy(path: Path | str | None = None) -> PolicyConfig:
