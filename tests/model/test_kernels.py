@@ -181,3 +181,51 @@ def test_streaming_support_motion_at_many_matches_at():
     for i, t in enumerate(times):
         us, vs, as_ = g.at(t)
         assert np.array_equal(u[i], us) and np.array_equal(v[i], vs) and np.array_equal(a[i], as_)
+
+
+def test_contact_kernel_equals_its_numpy_reference():
+    """The compiled wheelset pass and its numpy reference (one module, model/contact.py) give
+    the same forces, flags and local-track states on random states, with tread, flange and
+    lost contacts all present."""
+    from tstbi_ros.model.contact import (
+        kernel_params,
+        load_contact,
+        wheelset_forces,
+        wheelset_forces_numpy,
+    )
+
+    rng = np.random.default_rng(7)
+    n = 32
+    c = load_contact(0.43)
+    c_over_k = 0.6  # s
+    disp = rng.normal(0.0, 2e-4, (4, n))
+    vel = rng.normal(0.0, 1e-2, (4, n))
+    irr = rng.normal(0.0, 5e-4, (6, n))
+    ws = np.column_stack(
+        [
+            rng.normal(0, 8e-3, n),
+            rng.normal(-1.5e-4, 2e-4, n),
+            rng.normal(0, 1e-3, n),
+            rng.normal(0, 2e-3, n),
+        ]
+    )
+    ws_v = rng.normal(0.0, 5e-2, (n, 4))
+    res_z, res_y = np.full(n, 2e-9), np.full(n, 5e-9)
+    d_loc = rng.normal(0.0, 1e-5, 2 * n)
+    p = np.abs(rng.normal(7e4, 2e4, 2 * n))
+    out_k = (np.zeros((n, 4)), np.zeros(2 * n), np.zeros(2 * n, np.uint8))
+    out_n = (np.zeros((n, 4)), np.zeros(2 * n), np.zeros(2 * n, np.uint8))
+    d_k, p_k = d_loc.copy(), p.copy()
+    wheelset_forces(
+        disp, vel, irr, ws, ws_v, res_z, res_y, d_k, p_k, kernel_params(c, c_over_k), 83.0,
+        2e-4, *out_k,
+    )  # fmt: skip
+    d_n, p_n = wheelset_forces_numpy(
+        c, c_over_k, disp, vel, irr, ws, ws_v, res_z, res_y, d_loc, p, 83.0, 2e-4, *out_n
+    )
+    assert set(np.unique(out_k[2])) == {0, 1, 2}  # tread, flange and lost contact all tested
+    np.testing.assert_array_equal(out_k[2], out_n[2])
+    np.testing.assert_allclose(p_k, p_n, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(d_k, d_n, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(out_k[0], out_n[0], rtol=1e-8, atol=1e-6)
+    np.testing.assert_allclose(out_k[1], out_n[1], rtol=1e-8, atol=1e-6)

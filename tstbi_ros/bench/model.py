@@ -146,12 +146,12 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     import numpy as np
 
     from tstbi_ros.model.basis import default_modal
+    from tstbi_ros.model.contact import wheelset_forces
     from tstbi_ros.model.irregularity import sample_irregularity
     from tstbi_ros.model.kernels import (
         irregularity_at,
         modal_accelerations,
         vehicle_accelerations,
-        wheelset_forces,
         zhai_predict,
     )
     from tstbi_ros.model.simulation import WS, Simulation, TrainPath
@@ -234,7 +234,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
                     res_y,
                     d_loc,
                     p,
-                    sim._contact_vector,
+                    sim._contact_params,
                     83.3,
                     2e-4,
                     fw,

@@ -2,7 +2,7 @@
 
 Vehicles: the cars' 31 DOFs each, in absolute coordinates. Structure: modal coordinates q with
 the quasi-static response to support motion and the local track flexibility under each wheel
-(see ``modal.py``). Coupling: the wheel-rail forces of ``wheelrail.py`` at every step from the
+(see ``modal.py``). Coupling: the wheel-rail forces of ``contact.py`` at every step from the
 current states (the contact is solved with the local flexibility in series, so the wheel-rail
 force is consistent with the rail deflection it causes).
 
@@ -18,6 +18,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tstbi_ros.model.contact import (
+    ContactParams,
+    kernel_params,
+    load_contact,
+    wheelset_forces,
+    wheelset_forces_numpy,
+)
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.kernels import (
     hermite_points,
@@ -25,20 +32,12 @@ from tstbi_ros.model.kernels import (
     modal_accelerations,
     vehicle_accelerations,
     wheel_rows,
-    wheelset_forces,
     zhai_predict,
 )
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.seismic import SupportMotion
 from tstbi_ros.model.stepper import advance_steps
 from tstbi_ros.model.train import Consist, wheelset_dof
-from tstbi_ros.model.wheelrail import (
-    ContactParams,
-    creep_forces,
-    flange_forces,
-    load_contact,
-    normal_forces,
-)
 
 WS = wheelset_dof()  # (4 wheelsets, 4 DOFs) within a car
 
@@ -206,23 +205,10 @@ class Simulation:
             )
         )
         c = self.contact
-        self._contact_vector = np.array(
-            [
-                c.half_gauge_m,
-                c.wheel_radius_m,
-                c.g_hertz,
-                c.conicity,
-                c.f11,
-                c.f22,
-                c.f23,
-                c.f33,
-                c.reference_load_n,
-                c.friction,
-                c.flange_clearance_m,
-                c.flange_stiffness,
-                modal.track.fastener.vertical_damping_ns_per_m
-                / modal.track.fastener.vertical_stiffness_n_per_m,
-            ]
+        self._contact_params = kernel_params(
+            c,
+            modal.track.fastener.vertical_damping_ns_per_m
+            / modal.track.fastener.vertical_stiffness_n_per_m,
         )
         self._qs_w = np.zeros((4, consist.n_wheelsets, self._infl.shape[-1]))
         self._static_start()
@@ -412,7 +398,7 @@ class Simulation:
                 res_y,
                 self.d_loc,
                 self.p,
-                self._contact_vector,
+                self._contact_params,
                 speed,
                 self.dt,
                 fw,
@@ -420,42 +406,25 @@ class Simulation:
                 flags,
             )
             return fw, q, flags
-        c = self.contact
-        b0, r0 = c.half_gauge_m, c.wheel_radius_m
-        zl, zr, yl, yr, dyl, dyr = self._irr
-        y, z, phi, psi = ws_x.T
-        dy, _, _, dpsi = ws_v.T
-        d_l = disp[0] + zl - (z + b0 * phi)
-        d_r = disp[2] + zr - (z - b0 * phi)
-        d0 = np.stack([d_l, d_r], axis=1).ravel()
-        # local track flexibility under each wheel: a massless Kelvin element (spring of the
-        # residual compliance, damper of the fasteners it involves), trapezoidal rule
-        k_loc = 1.0 / np.repeat(res_z, 2)
-        c_loc = k_loc / self._fastener_k * self._fastener_c
-        denom = c_loc / self.dt + 0.5 * k_loc
-        alpha, beta = (c_loc / self.dt - 0.5 * k_loc) / denom, 0.5 / denom
-        carried = alpha * self.d_loc + beta * self.p
-        p = normal_forces(d0 - carried, beta, c.g_hertz, self.p)
-        self.d_loc = carried + beta * p
-        self.p[:] = p
-        p_l, p_r = p[0::2], p[1::2]
-        # lateral: relative to the track centre line
-        y_rel = y - 0.5 * (disp[1] + disp[3] + yl + yr)
-        vy_rel = dy - 0.5 * (vel[1] + vel[3] + dyl + dyr)
-        fx_l, fx_r, fy_l, fy_r, mz = creep_forces(c, y_rel, vy_rel, psi, dpsi, speed, p_l, p_r)
-        fl_l, fl_r = flange_forces(c, y_rel, yl - yr, res_y)
-        # the tread's contact angle (tan = conicity) tilts the normal force inwards: on the
-        # left wheel towards -y, on the right towards +y; it balances the spin creep
-        lam = c.conicity
-        q_l, q_r = fy_l + fl_l - lam * p_l, fy_r + fl_r + lam * p_r
-        q[0::2], q[1::2] = q_l, q_r
-        flags[:] = np.where(
-            p == 0, 2, np.where(np.stack([fl_l != 0, fl_r != 0], axis=1).ravel(), 1, 0)
+        self.d_loc, p = wheelset_forces_numpy(
+            self.contact,
+            self._fastener_c / self._fastener_k,
+            disp,
+            vel,
+            self._irr,
+            ws_x,
+            ws_v,
+            res_z,
+            res_y,
+            self.d_loc,
+            self.p,
+            speed,
+            self.dt,
+            fw,
+            q,
+            flags,
         )
-        fw[:, 0] = q_l + q_r
-        fw[:, 1] = p_l + p_r
-        fw[:, 2] = b0 * (p_l - p_r) + r0 * (q_l + q_r)
-        fw[:, 3] = b0 * (fx_r - fx_l) + mz
+        self.p[:] = p
         return fw, q, flags
 
     def _moving_force_accelerations(self, front, ug, ag, on_bridge):
@@ -537,7 +506,7 @@ class Simulation:
             self.irr.x0_m if self.irr is not None else 0.0,
             self.irr.dx_m if self.irr is not None else 1.0,
             self._irr_profiles if self._irr_profiles is not None else np.zeros((4, 2)),
-            self._contact_vector,
+            self._contact_params,
             cons.stiffness,
             cons.damping,
             cons.mass,

@@ -15,12 +15,12 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from tstbi_ros.model.contact import wheelset_forces
 from tstbi_ros.model.kernels import (
     irregularity_at,
     modal_accelerations,
     track_peaks,
     vehicle_accelerations,
-    wheelset_forces,
     zhai_predict,
 )
 
