@@ -12,6 +12,8 @@ before the block, so the result does not depend on how the steps are split into 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
@@ -100,6 +102,102 @@ def _wheel_kinematics(
             vel[c, j] = v
 
 
+class StepState(NamedTuple):
+    """The coupled state, updated in place: cars (n_cars, 31) X, V, A, A_prev; modes q, qd,
+    qdd, qdd_prev; wheel loads p and local track deflections d_loc (2 n_wheelsets)."""
+
+    X: np.ndarray
+    V: np.ndarray
+    A: np.ndarray
+    A_prev: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    qdd_prev: np.ndarray
+    p: np.ndarray
+    d_loc: np.ndarray
+
+
+class StepGround(NamedTuple):
+    """Support motion at the step times: (n_steps, n_ground) displacement, velocity, accel."""
+
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+class StepLine(NamedTuple):
+    """The rails under the wheels: wheelset offsets, the line grid, the bridge, the modal and
+    quasi-static shapes on the rail elements, and the local compliances (2,) (z, y) on the
+    bridge, on the subgrade and beyond the model."""
+
+    axle_offsets: np.ndarray
+    line_x0: float
+    h: float
+    n_nodes: int
+    bridge_end: float
+    n_supports: int
+    shapes: np.ndarray
+    infl: np.ndarray
+    res_bridge: np.ndarray
+    res_subgrade: np.ndarray
+    res_off: np.ndarray
+
+
+class StepIrregularity(NamedTuple):
+    present: bool
+    x0: float
+    dx: float
+    profiles: np.ndarray  # (4, n) vertical, alignment, cross level, gauge
+
+
+class StepVehicles(NamedTuple):
+    """Per car K, C, M, gravity loads, and where the wheelsets' DOFs are."""
+
+    K: np.ndarray
+    C: np.ndarray
+    M: np.ndarray
+    G: np.ndarray
+    ws_flat: np.ndarray
+    ws_index: np.ndarray
+
+
+class StepModes(NamedTuple):
+    """Modal participation, damping and frequencies, and the response rows (modal, ground,
+    quasi-static acceleration) of the girder outputs of ``n_spans`` spans."""
+
+    participation: np.ndarray
+    two_zeta_omega: np.ndarray
+    omega2: np.ndarray
+    resp_modal: np.ndarray
+    resp_ground: np.ndarray
+    resp_qs_acc: np.ndarray
+    n_spans: int
+
+
+class StepOutputs(NamedTuple):
+    """Every ``every``-th step's outputs, filled in order."""
+
+    t: np.ndarray
+    front: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    flags: np.ndarray
+    cb: np.ndarray
+    resp: np.ndarray
+    acc: np.ndarray
+
+
+class StepPeaks(NamedTuple):
+    """Running peaks of the indices (``track``: kept from ``settle_t`` on)."""
+
+    track: bool
+    settle_t: float
+    p_static: np.ndarray
+    peaks: np.ndarray
+    sums: np.ndarray
+
+
 @nb.njit(cache=True, nogil=True)
 def advance_steps(
     n_steps,
@@ -111,72 +209,46 @@ def advance_steps(
     t_prev,
     v_prev,
     x_front,
-    X,
-    V,
-    A,
-    A_prev,
-    q,
-    qd,
-    qdd,
-    qdd_prev,
-    p,
-    d_loc,
-    ug_all,
-    vg_all,
-    ag_all,
-    axle_offsets,
-    line_x0,
-    h,
-    n_nodes,
-    bridge_end,
-    n_supports,
-    shapes,
-    infl,
-    res_bridge,
-    res_subgrade,
-    res_off,
-    has_irr,
-    irr_x0,
-    irr_dx,
-    irr_profiles,
+    state,
+    ground,
+    line,
+    irregularity,
     contact,
-    K,
-    C,
-    M,
-    G,
-    ws_flat,
-    ws_index,
-    participation,
-    two_zeta_omega,
-    omega2,
-    resp_modal,
-    resp_ground,
-    resp_qs_acc,
-    n_spans,
-    out_t,
-    out_front,
-    out_p,
-    out_q,
-    out_flags,
-    out_cb,
-    out_resp,
-    out_acc,
-    track,
-    settle_t,
-    p_static,
-    peaks,
-    sums,
+    vehicles,
+    modes,
+    outputs,
+    peaks_in,
 ):
     """Advance ``n_steps`` steps from step ``step0`` (state arrays updated in place).
 
     times/speeds: (n_steps,) the step times and the train's speed at them; t_prev, v_prev,
-    x_front: time, speed and leading-axle chainage before the block. ug/vg/ag_all:
-    (n_steps, n_ground) support motion at the step times. res_*: (2,) vertical and lateral
-    local compliance on the bridge, on the subgrade, and beyond the model. Outputs of every
-    step whose number (from 1) is a multiple of ``every`` go to out_* in order. ``track``:
-    also the running peaks (``track_peaks``) from ``settle_t`` on, and sums = [lift-off
-    steps, sum of P, counted steps]. Returns (steps done, outputs written, x_front,
-    diverged)."""
+    x_front: time, speed and leading-axle chainage before the block; the arrays in named
+    groups (:class:`StepState`, :class:`StepGround`, :class:`StepLine`,
+    :class:`StepIrregularity`, ``contact.ContactKernelParams``, :class:`StepVehicles`,
+    :class:`StepModes`, :class:`StepOutputs`, :class:`StepPeaks`). Outputs of every step whose
+    number (from 1) is a multiple of ``every`` go to the outputs in order; with ``track`` also
+    the running peaks (``track_peaks``) from ``settle_t`` on, and sums = [lift-off steps, sum
+    of P, counted steps]. Returns (steps done, outputs written, x_front, diverged)."""
+    X, V, A, A_prev, q, qd, qdd, qdd_prev, p, d_loc = state
+    ug_all, vg_all, ag_all = ground
+    (
+        axle_offsets,
+        line_x0,
+        h,
+        n_nodes,
+        bridge_end,
+        n_supports,
+        shapes,
+        infl,
+        res_bridge,
+        res_subgrade,
+        res_off,
+    ) = line
+    has_irr, irr_x0, irr_dx, irr_profiles = irregularity
+    K, C, M, G, ws_flat, ws_index = vehicles
+    participation, two_zeta_omega, omega2, resp_modal, resp_ground, resp_qs_acc, n_spans = modes
+    out_t, out_front, out_p, out_q, out_flags, out_cb, out_resp, out_acc = outputs
+    track, settle_t, p_static, peaks, sums = peaks_in
     n_cars = X.shape[0]
     n_ws = axle_offsets.size
     n_modes = q.size
