@@ -81,6 +81,18 @@ def irregularity_at(
         out[5, i] = dya - 0.5 * dga
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def hermite_weights(xi: float, h: float):
+    """Cubic Hermite weights (w0, w1, w2, w3) of the displacements and slopes at the two ends
+    of an element of length h, at the local coordinate xi in [0, 1]."""
+    return (
+        1 - 3 * xi * xi + 2 * xi**3,
+        h * (xi - 2 * xi * xi + xi**3),
+        3 * xi * xi - 2 * xi**3,
+        h * (-(xi * xi) + xi**3),
+    )
+
+
 @nb.njit(cache=True, nogil=True)
 def hermite_points(
     x: np.ndarray, x0: float, h: float, n_nodes: int, element: np.ndarray, weights: np.ndarray
@@ -97,10 +109,9 @@ def hermite_points(
         e = min(int(u), n_nodes - 2)
         xi = u - e
         element[i] = e
-        weights[i, 0] = 1 - 3 * xi * xi + 2 * xi**3
-        weights[i, 1] = h * (xi - 2 * xi * xi + xi**3)
-        weights[i, 2] = 3 * xi * xi - 2 * xi**3
-        weights[i, 3] = h * (-(xi * xi) + xi**3)
+        w = hermite_weights(xi, h)
+        for k in range(4):
+            weights[i, k] = w[k]
 
 
 @nb.njit(cache=True, nogil=True)

@@ -19,6 +19,7 @@ import numpy as np
 
 from tstbi_ros.model.contact import wheelset_forces
 from tstbi_ros.model.kernels import (
+    hermite_weights,
     irregularity_at,
     modal_accelerations,
     track_peaks,
@@ -72,10 +73,7 @@ def _wheel_kinematics(
         off[j] = False
         e = min(int(u), n_nodes - 2)
         xi = u - e
-        w0 = 1 - 3 * xi * xi + 2 * xi**3
-        w1 = h * (xi - 2 * xi * xi + xi**3)
-        w2 = 3 * xi * xi - 2 * xi**3
-        w3 = h * (-(xi * xi) + xi**3)
+        w0, w1, w2, w3 = hermite_weights(xi, h)
         for c in range(4):
             d = 0.0
             v = 0.0
