@@ -49,27 +49,31 @@ def require(
     *,
     positive: bool = False,
     default: Any = ...,
+    error: type[DataFileError] = DataFileError,
 ) -> Any:
-    """``table[key]`` checked for type (and > 0); errors name ``where`` and the key."""
+    """``table[key]`` checked for type (and > 0); errors (``error``) name ``where`` and the
+    key."""
     if key not in table:
         if default is not ...:
             return default
-        raise DataFileError(f"{where}: missing key {key!r}")
+        raise error(f"{where}: missing key {key!r}")
     value = table[key]
     if (isinstance(value, bool) and kind in (int, float, (int, float))) or not isinstance(
         value, kind
     ):
         names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-        raise DataFileError(f"{where}: {key} = {value!r} is not a {names}")
+        raise error(f"{where}: {key} = {value!r} is not a {names}")
     if positive and not (math.isfinite(float(value)) and value > 0):
-        raise DataFileError(f"{where}: {key} = {value!r} must be > 0")
+        raise error(f"{where}: {key} = {value!r} must be > 0")
     return value
 
 
-def reject_unknown(table: dict, allowed: set[str], where: str) -> None:
+def reject_unknown(
+    table: dict, allowed: set[str], where: str, error: type[DataFileError] = DataFileError
+) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
-        raise DataFileError(
+        raise error(
             f"{where}: unknown key {unknown[0]!r}; expected one of {', '.join(sorted(allowed))}"
         )
 
@@ -89,10 +93,7 @@ def from_table(
     ``parsers`` is converted by ``parsers[name](value, where_key)``. Errors are ``error``s."""
     if not isinstance(table, dict):
         raise error(f"{where}: expected a table")
-    try:
-        reject_unknown(table, {f.name for f in fields(cls)}, where)  # type: ignore[arg-type]
-    except DataFileError as exc:
-        raise error(str(exc)) from None
+    reject_unknown(table, {f.name for f in fields(cls)}, where, error)  # type: ignore[arg-type]
     values: dict[str, Any] = {}
     for f in fields(cls):  # type: ignore[arg-type]
         if f.name not in table:

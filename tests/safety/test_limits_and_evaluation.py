@@ -95,3 +95,18 @@ def test_lowpass_passes_slow_and_removes_fast():
 def test_peak_rule_is_the_identity():
     ev = Evaluator(_rule("peak"), 3)
     assert list(ev.update(0.0, 0.0, [1.0, math.pi, -2.0])) == [1.0, math.pi, -2.0]
+
+
+def test_every_limit_and_policy_file_error_is_a_safety_config_error(tmp_path):
+    """An unknown key, a missing table or a bad number in a limits or policy file raises the
+    safety core's own error (the safety node says it in every advisory and stays up, safe)."""
+    from tstbi_ros.safety.policy import load_policy
+
+    limits = tmp_path / "limits.toml"
+    limits.write_text('[default]\ndescription = "x"\ncolour = "red"\n')
+    with pytest.raises(SafetyConfigError, match="unknown key 'colour'"):
+        load_limit_set("default", limits)
+    policy = tmp_path / "policy.toml"
+    policy.write_text("[indices]\nhold_s = 3.0\nwobble = 1\n")
+    with pytest.raises(SafetyConfigError, match="unknown key 'wobble'"):
+        load_policy(policy)

@@ -41,6 +41,7 @@ from tstbi_msgs.msg import (
 from tstbi_msgs.srv import AcknowledgeStop, GetAdvisory
 
 from tstbi_ros.control.train_state import train_state_problem
+from tstbi_ros.datafiles import DataFileError
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.ground_motion import ALERT_QOS
@@ -49,7 +50,6 @@ from tstbi_ros.ros.qos import ADVISORY_QOS
 from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider, LookaheadRequest
-from tstbi_ros.safety.errors import SafetyConfigError
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.limits import load_limit_set
@@ -113,7 +113,7 @@ class SafetyNode(Node):
         self.limit_error = ""
         try:
             self.limits = load_limit_set(p["limit_set"], p["limits_file"] or None)
-        except SafetyConfigError as exc:  # said in every advisory; the node stays up, safe
+        except DataFileError as exc:  # said in every advisory; the node stays up, safe
             self.limits = None
             self.limit_error = str(exc)
             self.get_logger().error(self.limit_error)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tstbi_ros.datafiles import load_packaged, load_toml, reject_unknown
+from tstbi_ros.datafiles import load_packaged, load_toml, reject_unknown, require
 from tstbi_ros.safety.errors import SafetyConfigError
 
 INDEX_NAMES = (
@@ -80,10 +80,7 @@ class LimitSet:
 
 
 def _positive(table: dict, key: str, where: str) -> float:
-    v = table.get(key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-        raise SafetyConfigError(f"{where}: {key} = {v!r} must be a positive number")
-    return float(v)
+    return float(require(table, key, where, positive=True, error=SafetyConfigError))
 
 
 def _index(name: str, table: object, where: str) -> IndexLimit:
@@ -92,7 +89,7 @@ def _index(name: str, table: object, where: str) -> IndexLimit:
     allowed = {"limit", "unit", "rule", "window_m", "cutoff_hz", "comfort_only"}
     if name == "wheelset_lateral_force":
         allowed |= {"prudhomme_factor", "prudhomme_constant_kn", "prudhomme_divisor"}
-    reject_unknown(table, allowed, where)
+    reject_unknown(table, allowed, where, SafetyConfigError)
     unit = table.get("unit")
     if unit != _UNITS[name]:
         raise SafetyConfigError(f"{where}: unit = {unit!r}; {name} is in {_UNITS[name]!r}")
@@ -130,7 +127,7 @@ def load_limit_set(name: str = "default", path: Path | str | None = None) -> Lim
     where = f"{source} [{name}]"
     if not isinstance(table, dict):
         raise SafetyConfigError(f"{where}: expected a table")
-    reject_unknown(table, {"description", *INDEX_NAMES}, where)
+    reject_unknown(table, {"description", *INDEX_NAMES}, where, SafetyConfigError)
     missing = [n for n in INDEX_NAMES if n not in table]
     if missing:
         raise SafetyConfigError(f"{where}: missing index {missing[0]!r}")

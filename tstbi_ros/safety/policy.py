@@ -120,7 +120,10 @@ def load_policy(path: Path | str | None = None) -> PolicyConfig:
     source = str(path) if path else "tstbi_ros/data/safety/policy.toml"
     doc = load_toml(path) if path else load_packaged("safety/policy.toml")
     reject_unknown(
-        doc, {"indices", "stop_release", "fail_safe", "lookahead", "alert_rules"}, source
+        doc,
+        {"indices", "stop_release", "fail_safe", "lookahead", "alert_rules"},
+        source,
+        SafetyConfigError,
     )
     unit = (0.0, 1.0)
     ix = _build(
@@ -148,7 +151,10 @@ def load_policy(path: Path | str | None = None) -> PolicyConfig:
         if not isinstance(r, dict):
             raise SafetyConfigError(f"{where}: expected a table")
         reject_unknown(
-            r, {"enabled", "trigger", "min_pga_mps2", "min_jma_intensity", "level"}, where
+            r,
+            {"enabled", "trigger", "min_pga_mps2", "min_jma_intensity", "level"},
+            where,
+            SafetyConfigError,
         )
         if not isinstance(r.get("enabled", True), bool):
             raise SafetyConfigError(f"{where}: enabled = {r['enabled']!r} must be true/false")
