@@ -298,8 +298,12 @@ def _cmd_check(ns: argparse.Namespace, extra: list[str]) -> int:
         print(jsonout.dumps(res))
         return EXIT_OK
     print(f"{res['estimator']}; {res['paths_per_case']} paths per case, horizon 5 s")
+
+    def signed(v: float | None) -> str:
+        return "none (no bin >= 0.9)" if v is None else f"{v:+.4f}"
+
     for case in res["cases"]:
-        print(case["case"])
+        print(f"{case['case']}: {case['unknown']} of {case['predictions']} predictions unknown")
         for b in case["bins"]:
             lo, hi = b["interval95"]
             print(
@@ -308,8 +312,19 @@ def _cmd_check(ns: argparse.Namespace, extra: list[str]) -> int:
                 f"[{lo:.4f}, {hi:.4f}] of {b['count']}"
             )
     print(
-        f"worst margin (observed - predicted, bins >= 0.9): {res['worst_margin']:+.4f}; "
-        f"against the 95 % upper bound {res['worst_margin_upper95']:+.4f}"
+        f"worst margin (observed - predicted, bins >= 0.9): {signed(res['worst_margin'])}; "
+        f"against the 95 % upper bound {signed(res['worst_margin_upper95'])}"
+        f" ({'conservative' if res['conservative'] else 'NOT conservative'})"
+    )
+    print(
+        "for information, modulated processes without their modulation function: worst "
+        f"margin {signed(res['modulation_unknown_worst_margin'])}"
+    )
+    pt = res["point_estimate"]
+    print(
+        f"the point estimate (no bound; the safety node runs the {res['node_estimator']} "
+        f"estimator): worst margin {signed(pt['worst_margin'])}, against the 95 % upper bound "
+        f"{signed(pt['worst_margin_upper95'])}"
     )
     return EXIT_OK
 

@@ -76,6 +76,18 @@ def test_index_triggers(kw, level):
         assert "wheel_unloading" in c[0].reason
 
 
+def test_unknown_reliability_acts_only_during_an_alert():
+    """Too few degrees of freedom for a reliability: without an alert the index values and
+    their predicted extremes act alone; during an alert it is at least CAUTION."""
+    unknown = state(rel=math.nan, pred=0.2)
+    assert index_conditions([unknown], CFG) == []
+    c = index_conditions([unknown], CFG, alert_active=True)
+    assert [x.cause for x in c] == ["reliability_unknown"] and c[0].level == CAUTION
+    assert "wheel_unloading" in c[0].reason
+    # the value still acts whatever the reliability
+    assert max(x.level for x in index_conditions([state(rel=math.nan, ratio=1.1)], CFG)) == STOP
+
+
 def test_comfort_indices_never_act():
     assert index_conditions([state("carbody_accel_lateral", ratio=3.0, comfort=True)], CFG) == []
 

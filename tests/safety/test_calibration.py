@@ -43,8 +43,23 @@ def test_bins_count_every_prediction():
 def test_check_reliability_json():
     doc = json.loads(tstbi("check", "reliability", "--quick", "--paths", "200", "--json").stdout)
     assert len(doc["cases"]) == 8 and doc["paths_per_case"] == 200
+    assert len(doc["modulation_unknown"]) == 4
     for case in doc["cases"]:
+        assert 0 <= case["unknown"] <= case["predictions"] == 200 * 5
+        assert sum(b["count"] for b in case["bins"]) == case["predictions"] - case["unknown"]
         for b in case["bins"]:
             lo, hi = b["interval95"]
             assert lo <= b["observed"] <= hi and b["count"] > 0
-    assert math.isfinite(doc["worst_margin"]) and "conservative" in doc
+    assert "conservative" in doc
+
+
+@pytest.mark.slow
+def test_calibration_is_conservative_where_the_policy_acts():
+    """The full calibration (24 cases, 2000 paths): in every bin of predicted R >= 0.9 the
+    observed survival is at or above the prediction within its 95 % interval; the broad-band
+    cases (the wheel forces' kind) are predicted, not all declined."""
+    doc = json.loads(tstbi("check", "reliability", "--json").stdout)
+    assert doc["conservative"] is True and doc["worst_margin_upper95"] >= 0.0
+    broad = [c for c in doc["cases"] if c["case"].startswith("broad")]
+    assert all(c["unknown"] < c["predictions"] for c in broad)
+    assert sum(b["count"] for c in broad for b in c["bins"] if b["bin"][0] >= 0.99) > 1000

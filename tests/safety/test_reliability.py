@@ -55,38 +55,89 @@ def test_bandwidth_of_an_sdof_response_is_vanmarckes_q():
 def test_reliability_against_counted_first_passages():
     """Vanmarcke's first-passage reliability vs the fraction of 5 s segments of a long
     Gaussian sample that never cross the barrier (Poisson crossings, clumped in a narrow-band
-    process, would be too pessimistic: the estimate must lie between the two)."""
+    process, would be too pessimistic): the point estimate (no confidence bound) within 0.1
+    of the count; with the bound below it, above Poisson."""
     t, x = _narrowband(1.0, 3.0, 3000.0, seed=3)
     fp = FirstPassage(1, tau_s=1e6)  # the whole record
+    fp_point = FirstPassage(1, tau_s=1e6, bounded=False)
     for ti, xi in zip(t, x, strict=True):
         fp.update(ti, np.array([xi]))
+        fp_point.update(ti, np.array([xi]))
     b, seg = 2.5, 5.0
     n = int(seg * 200)
     segments = x[: x.size // n * n].reshape(-1, n)
     survived = float(np.mean(segments.max(axis=1) < b))
     crossings = np.sum((x[:-1] < b) & (x[1:] >= b)) / t[-1]
-    r_pred, _ = fp.reliability(np.array([b]), None, seg)
-    assert math.exp(-crossings * seg) < r_pred
-    assert r_pred == pytest.approx(survived, abs=0.1)
+    bounded, _ = fp.reliability(np.array([b]), None, seg)
+    point, _ = fp_point.reliability(np.array([b]), None, seg)
+    assert math.exp(-crossings * seg) < bounded < point
+    assert point == pytest.approx(survived, abs=0.1) and bounded < survived
 
 
 def test_reliability_is_unknown_first_and_falls_with_sigma():
     fp = FirstPassage(2, tau_s=1.0, min_time_s=0.5)
     fp.update(0.0, np.zeros(2))
     assert math.isnan(fp.reliability(np.ones(2), -np.ones(2), 5.0)[0])
-    t, small = _narrowband(0.1, 4.0, 5.0)
-    _, big = _narrowband(0.4, 4.0, 5.0, seed=1)
+    t, small = _broadband(0.1, 12.0)
+    _, big = _broadband(0.4, 12.0, seed=1)
+    total = math.nan
     for ti, a, b in zip(t[1:], small[1:], big[1:], strict=True):
         fp.update(ti, np.array([a, b]))
-    _, per = fp.reliability(np.ones(2), -np.ones(2), 5.0)
-    assert per[0] > 0.999 and per[1] < per[0]
+        if ti < 1.5:  # the long estimate has too few degrees of freedom yet
+            assert math.isnan(fp.reliability(np.ones(2), -np.ones(2), 5.0)[0])
     total, per = fp.reliability(np.ones(2), -np.ones(2), 5.0)
+    assert per[0] > 0.999 and per[1] < per[0]
     assert total == pytest.approx(per.prod())
     assert fp.reliability(np.ones(2), -np.ones(2), 0.0)[0] == 1.0  # nothing left to cross
     # a mean over the barrier: failure is certain
     fp2 = FirstPassage(1, min_time_s=0.0)
-    for k in range(10):
-        fp2.update(0.01 * k, np.array([2.0 + 0.01 * (-1) ** k]))
+    t2, x2 = _broadband(0.01, 12.0)
+    for ti, xi in zip(t2, x2, strict=True):
+        fp2.update(ti, np.array([2.0 + xi]))
     assert fp2.reliability(np.array([1.0]), None, 1.0)[0] == 0.0
     ext = fp.expected_extreme(5.0, two_sided=True)
     assert ext[1] > ext[0] > 0
+
+
+def _broadband(sigma, seconds, fs=200.0, seed=0):
+    """White noise low-passed at 20 Hz (Butterworth, 4th order), standard deviation sigma."""
+    from scipy import signal
+
+    x = signal.sosfilt(
+        signal.butter(4, 20.0, fs=fs, output="sos"),
+        np.random.default_rng(seed).standard_normal(int(seconds * fs) + 400),
+    )[400:]
+    return np.arange(x.size) / fs, sigma * x / x.std()
+
+
+def test_too_few_degrees_of_freedom_is_unknown():
+    """A narrow-band process (5 % spread about 3 Hz) over 12 s: the long estimate's degrees of
+    freedom 2 B_e T stay under the minimum, so its reliability stays unknown (NaN), never a
+    number read from a few cycles."""
+    from tstbi_ros.safety.reliability import MIN_DOF
+
+    t, x = _narrowband(1.0, 3.0, 12.0)
+    fp = FirstPassage(1, tau_s=1.0)
+    for ti, xi in zip(t, x, strict=True):
+        fp.update(ti, np.array([xi]))
+    _, _, b_e = fp.spectral()
+    assert 2 * b_e[0] * 11.0 < MIN_DOF
+    assert math.isnan(fp.reliability(np.array([2.5]), None, 5.0)[0])
+
+
+def test_modulated_forecast_sees_the_rise():
+    """The evolutionary form: told the modulation g(t) (a rise to full strength at 8 s), the
+    estimate at 4 s forecasts the full-strength phase and reads a lower reliability than the
+    stationary estimate from the same samples."""
+    g = lambda t: np.clip(np.asarray(t) / 8.0, 0.0, 1.0)  # noqa: E731
+    t, y = _broadband(1.0, 4.0)
+    x = g(t) * y
+    plain, told = FirstPassage(1, 1.0), FirstPassage(1, 1.0, modulation=g)
+    for ti, xi in zip(t, x, strict=True):
+        plain.update(ti, np.array([xi]))
+        told.update(ti, np.array([xi]))
+    b = np.array([3.0])
+    r_plain, r_told = plain.reliability(b, -b, 5.0)[0], told.reliability(b, -b, 5.0)[0]
+    assert math.isfinite(r_told) and r_told < r_plain
+    # the stationary variance behind the modulation: ~1, not the ~1/4 seen over the rise
+    assert told.bounded_variance()[0] > 0.8 > 0.5 > plain.bounded_variance()[0]

@@ -17,29 +17,47 @@ from tstbi_ros.safety.reliability import FirstPassage, band_bank
 
 
 def numpy_reliability(fp: FirstPassage, upper, lower, duration):
-    """The reliability written as numpy expressions from the estimator's state (the reference
-    of the compiled kernel; see safety/reliability.py)."""
-    from tstbi_ros.safety.reliability import CONFIDENCE_Z
+    """The reliability of a stationary estimator written as numpy expressions from its
+    state (the reference of the compiled kernel; see safety/reliability.py)."""
+    from tstbi_ros.safety.reliability import CONFIDENCE_Z, MIN_DOF
 
-    st, pw = fp.state, fp.power
+    st = fp.state
     _, omega, width = fp._bank
-    pw = np.maximum(pw, 0.0)
-    l0, l1, l2 = pw.sum(1), (omega * pw).sum(1), (omega**2 * pw).sum(1)
-    flat = (l0 <= 0) | (l2 <= 0)  # a constant signal: no crossings
-    l0s, l2s = np.where(flat, 1.0, l0), np.where(flat, 1.0, l2)
-    nu0 = np.where(flat, 0.0, np.sqrt(l2s / l0s) / (2 * np.pi))
-    q = np.where(flat, 1.0, np.clip(np.sqrt(np.clip(1 - l1**2 / (l0s * l2s), 0, 1)), 0.05, 1.0))
-    b_e = np.where(flat, 1.0, l0**2 / np.maximum((pw**2 / width).sum(1), 1e-300))
-    t_a = min(fp._t - fp._t0, 2 * fp.tau)
-    n = np.maximum(2 * b_e * t_a, 1.0)
-    h = 2 / (9 * n)
-    k2 = 1 / np.maximum((1 - h - CONFIDENCE_Z * np.sqrt(h)) ** 3, 0.02)
-    v = np.maximum.reduce([st[:, 1] - st[:, 0] ** 2, st[:, 3] - st[:, 2] ** 2])
+
+    def shape(pw):
+        pw = np.maximum(pw, 0.0)
+        l0, l1, l2 = pw.sum(1), (omega * pw).sum(1), (omega**2 * pw).sum(1)
+        flat = (l0 <= 0) | (l2 <= 0)  # a constant signal: no crossings
+        l0s, l2s = np.where(flat, 1.0, l0), np.where(flat, 1.0, l2)
+        nu0 = np.where(flat, 0.0, np.sqrt(l2s / l0s) / (2 * np.pi))
+        q = np.clip(np.sqrt(np.clip(1 - l1**2 / (l0s * l2s), 0, 1)), 0.05, 1.0)
+        q = np.where(flat, 1.0, q)
+        b_bank = l0**2 / np.maximum((pw**2 / width).sum(1), 1e-300)
+        b_e = np.where(flat, np.inf, np.minimum(b_bank, 0.5 * np.pi**2 * q * q * nu0))
+        return nu0, q, b_e
+
+    nu0, q, _ = shape(fp.power)
+    _, _, b_e = shape(fp.power_long)
+    t_a = fp._averaging_s()
+    v = np.full(fp.n, -1.0)
+    n_long = np.ones(fp.n)
+    for e in range(3):
+        with np.errstate(invalid="ignore"):
+            n = np.maximum(2 * b_e * t_a[e], 1.0) if t_a[e] > 0 else np.ones(fp.n)
+        h = 2 / (9 * n)
+        z = CONFIDENCE_Z if e == 2 else 0.0
+        k = 1 / np.maximum(1 - h - z * np.sqrt(h), 0.01) ** 3
+        var = np.maximum(st[:, 3 * e + 1] - st[:, 3 * e] ** 2, 0.0) / st[:, 3 * e + 2]
+        v = np.maximum(v, var * k)
+        if e == 2:
+            n_long = n
     low = upper if lower is None else lower
     floor = 1e-24 * (np.abs(upper) + np.abs(low) + 1e-30) ** 2
-    v0 = np.maximum.reduce([v * k2, st[:, 4], floor])
-    shift = CONFIDENCE_Z * np.sqrt(v0 / n)
-    sig = np.sqrt(v0)
+    v0 = np.maximum(v, floor)
+    shift = CONFIDENCE_Z * np.sqrt(v0 / n_long)
+    mu_up = np.max(st[:, [0, 3, 6]], axis=1) + shift
+    mu_lo = np.min(st[:, [0, 3, 6]], axis=1) - shift
+    sig = np.sqrt(np.maximum(v0, floor))
     two = lower is not None
 
     def rate(r, c):
@@ -48,9 +66,9 @@ def numpy_reliability(fp: FirstPassage, upper, lower, duration):
             out = nu0 * np.exp(-0.5 * r * r) * np.nan_to_num(f, nan=1.0)
         return np.where(r <= 0, np.inf, out)
 
-    r_up = (upper - st[:, 2] - shift) / sig
+    r_up = (upper - mu_up) / sig
     if two:
-        r_lo = (st[:, 2] - shift - lower) / sig
+        r_lo = (mu_lo - lower) / sig
         nu = rate(r_up, math.sqrt(math.pi / 2)) + rate(r_lo, math.sqrt(math.pi / 2))
         r0 = np.minimum(r_up, r_lo)
         start = np.where(r0 <= 0, 0.0, -np.expm1(-0.5 * r0 * r0))
@@ -58,23 +76,28 @@ def numpy_reliability(fp: FirstPassage, upper, lower, duration):
         nu = rate(r_up, math.sqrt(2 * math.pi))
         start = np.where(r_up <= 0, 0.0, 0.5 * special.erfc(-r_up / math.sqrt(2)))
     with np.errstate(invalid="ignore"):
-        channels = np.where(np.isfinite(nu), start * np.exp(-nu * duration), 0.0)
+        channels = np.where(np.isfinite(nu * duration), start * np.exp(-nu * duration), 0.0)
+    channels = np.where(n_long < MIN_DOF, np.nan, channels)
     return float(np.prod(channels)), channels
 
 
 @pytest.mark.parametrize("two_sided", [True, False])
-def test_first_passage_matches_the_numpy_expressions(two_sided):
+def test_first_passage_matches_the_numpy_expressions(two_sided, monkeypatch):
     """Moments against exponentially weighted means, the band powers against scipy's
-    sosfilt of the bank, the reliability against the numpy expressions."""
+    sosfilt of the bank, the reliability against the numpy expressions (the minimum degrees
+    of freedom lowered: these sines would be unknown)."""
+    import tstbi_ros.safety.reliability as rel
+
+    monkeypatch.setattr(rel, "MIN_DOF", 2.0)
     rng = np.random.default_rng(7)
     n, fs = 48, 100.0
     fp = FirstPassage(n, 1.0, 0.5)
-    t = np.arange(600) / fs
+    t = np.arange(1200) / fs
     f = rng.uniform(0.5, 12.0, n)
     x = np.sin(2 * np.pi * f[None, :] * t[:, None]) * (0.2 + 0.15 * t[:, None])
     x += 0.1 * rng.standard_normal(x.shape)
     x[:, 5] = 0.4  # a constant channel: no crossings
-    upper = np.full(n, 1.1)
+    upper = np.linspace(1.1, 8.0, n)  # from near the signal to far beyond it
     upper[7] = 1e-3  # a barrier at the mean: crossing certain
     proper = False
     mean = x[0].copy()
@@ -83,8 +106,8 @@ def test_first_passage_matches_the_numpy_expressions(two_sided):
         if k:
             a = max(min(1.0, 1 / fs), 1.0 / (k + 1))
             mean += a * (x[k] - mean)
-        np.testing.assert_allclose(fp.state[:, 0], mean, rtol=1e-12, atol=1e-15)
-        if k > 120 and k % 25 == 0:
+        np.testing.assert_allclose(fp.state[:, 0], mean, rtol=1e-12, atol=1e-12)
+        if k > 120 and k % 50 == 0:
             for duration in (0.3, 4.0, 40.0):
                 lower = -upper if two_sided else None
                 r1, c1 = fp.reliability(upper, lower, duration)

@@ -1,16 +1,23 @@
-"""Monte Carlo calibration of the online first-passage reliability (``tstbi check
-reliability``): the estimator of :mod:`tstbi_ros.safety.reliability` runs, as the safety node
-runs it (100 Hz samples, ``tau_s`` 1 s), on sample paths of Gaussian processes with a known
-law; at prediction times it gives R for the next ``horizon_s``, and the paths say whether the
-barrier was crossed. Per case and per bin of predicted R: the mean predicted R, the observed
-survival fraction, the count and the binomial (Wilson) 95 % interval.
+"""Monte Carlo calibration of the online first-passage reliability (``tstbi check reliability``):
+the estimator of :mod:`tstbi_ros.safety.reliability` runs, at the safety node's settings (100 Hz
+samples, ``tau_s`` 1 s), on sample paths of Gaussian processes with a known law; at prediction
+times it gives R for the next ``horizon_s``, and the paths say whether the barrier was crossed.
+Per case and per bin of predicted R: the mean predicted R, the observed survival fraction, the
+count and the binomial (Wilson) 95 % interval.
 
-Processes: white noise through a single-degree-of-freedom filter (Clough-Penzien's building
-block), narrow band (2 Hz, damping 0.05: Vanmarcke q ~ 0.25) and broad band (5 Hz, damping
-0.5), stationary or uniformly modulated (Jennings' envelope: t^2 rise over 2 s, 4 s of strong
-motion, exponential decay), barriers one-sided (x < b) and two-sided (|x| < b) at 2.5, 3 and
-3.5 standard deviations of the strong-motion phase. ``worst_margin`` is min(observed -
-predicted) over the bins with predicted R >= 0.9 (where the policy acts; >= 0: conservative).
+Processes: white noise through a single-degree-of-freedom filter (Clough-Penzien's building block),
+narrow band (2 Hz, damping 0.05: Vanmarcke q ~ 0.25) and broad band (5 Hz, damping 0.5), stationary
+or uniformly modulated (Jennings' envelope: t^2 rise over 2 s, 4 s of strong motion, exponential
+decay), barriers one-sided (x < b) and two-sided (|x| < b) at 2.5, 3 and 3.5 standard deviations of
+the strong-motion phase. A modulated process's estimator is given its modulation function (the
+evolutionary form, as the PEM paper's eq. 35 assumes); ``modulation_unknown`` repeats those cases
+with the stationary estimator, for information: no estimator foresees from the past alone a rise it
+does not know of (``worst_margin`` does not include them). Predictions the estimator declines (too
+few degrees of freedom: NaN) are counted per case as ``unknown``. ``point_estimate``: the same
+cases for the estimator without its bound (``bounded`` false), which the safety node runs
+(``node_estimator``). ``worst_margin`` is min(observed - predicted) over the bins with predicted R
+>= 0.9 (where the policy acts); ``conservative``: the bins' 95 % upper bounds are all at or above
+their predictions.
 """
 
 from __future__ import annotations
@@ -70,12 +77,16 @@ def run_case(
     horizon_s: float = 5.0,
     predict_at_s: tuple[float, ...] = (1.5, 2.5, 4.0, 6.0, 8.0),
     seed: int = 0,
+    modulation_known: bool = True,
+    bounded: bool = True,
 ) -> list[tuple[float, bool]]:
-    """(predicted R, survived) for every path and prediction time."""
+    """(predicted R, survived) for every path and prediction time; a modulated process's
+    estimator is given its modulation function unless ``modulation_known`` is false."""
     rng = np.random.default_rng(seed)
     seconds = max(predict_at_s) + horizon_s + 0.01
     x = sample_paths(case, n_paths, seconds, rng)
-    fp = FirstPassage(n_paths, tau_s=1.0, min_time_s=0.5)
+    modulation = _envelope if case.modulated and modulation_known else None
+    fp = FirstPassage(n_paths, tau_s=1.0, min_time_s=0.5, modulation=modulation, bounded=bounded)
     b = np.full(n_paths, case.barrier_sigma)
     out = []
     marks = {round(t * FS_HZ): t for t in predict_at_s}
@@ -103,6 +114,8 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def bin_results(pairs: list[tuple[float, bool]]) -> list[dict]:
+    """Per bin of predicted R (unknown predictions left out): the mean prediction, the
+    observed survival fraction, the count and the Wilson 95 % interval."""
     rel = np.array([p for p, _ in pairs])
     ok = np.array([s for _, s in pairs], dtype=bool)
     rows = []
@@ -125,8 +138,30 @@ def bin_results(pairs: list[tuple[float, bool]]) -> list[dict]:
     return rows
 
 
+def _margins(rows: list[dict]) -> tuple[float, float]:
+    """(min observed - predicted, min 95 % upper bound - predicted) over the bins >= 0.9."""
+    top = [r for r in rows if r["bin"][0] >= 0.9]
+    return (
+        min((r["observed"] - r["predicted"] for r in top), default=math.inf),
+        min((r["interval95"][1] - r["predicted"] for r in top), default=math.inf),
+    )
+
+
+def _case_result(case: Case, pairs: list[tuple[float, bool]]) -> dict:
+    unknown = sum(1 for p, _ in pairs if not math.isfinite(p))
+    return {
+        "case": case.name,
+        "predictions": len(pairs),
+        "unknown": unknown,
+        "bins": bin_results(pairs),
+    }
+
+
 def calibration(n_paths: int = 2000, quick: bool = False) -> dict:
     """Every case, its bins and the worst margin where the policy acts."""
+    from tstbi_ros.safety import reliability as rel
+    from tstbi_ros.safety.indices import BOUNDED_RELIABILITY
+
     cases = [
         Case(band, modulated, two, level)
         for band in ("narrow", "broad")
@@ -134,24 +169,41 @@ def calibration(n_paths: int = 2000, quick: bool = False) -> dict:
         for two in (True, False)
         for level in ((3.0,) if quick else (2.5, 3.0, 3.5))
     ]
-    results = []
-    worst = math.inf
-    worst_upper = math.inf
+    results, informative = [], []
+    worst = worst_upper = point_worst = point_upper = math.inf
     for i, case in enumerate(cases):
-        rows = bin_results(run_case(case, n_paths=n_paths, seed=i))
-        for r in rows:
-            if r["bin"][0] >= 0.9:
-                worst = min(worst, r["observed"] - r["predicted"])
-                worst_upper = min(worst_upper, r["interval95"][1] - r["predicted"])
-        results.append({"case": case.name, "bins": rows})
+        res = _case_result(case, run_case(case, n_paths=n_paths, seed=i))
+        low, high = _margins(res["bins"])
+        worst, worst_upper = min(worst, low), min(worst_upper, high)
+        results.append(res)
+        if case.modulated:
+            pairs = run_case(case, n_paths=n_paths, seed=i, modulation_known=False)
+            informative.append(_case_result(case, pairs))
+        point = _case_result(case, run_case(case, n_paths=n_paths, seed=i, bounded=False))
+        p_low, p_high = _margins(point["bins"])
+        point_worst, point_upper = min(point_worst, p_low), min(point_upper, p_high)
+    info_low = min((_margins(r["bins"])[0] for r in informative), default=math.inf)
+    finite = lambda v: v if math.isfinite(v) else None  # noqa: E731
     return {
-        "estimator": "Vanmarcke, evolutionary spectrum by a 1/4-octave bank, 95 % bounds",
+        "estimator": (
+            "Vanmarcke's first passage from an evolutionary spectrum (1/4-octave bank); the "
+            f"variance a {rel.LONG_TAU_S:g} s estimate's upper bound at z = "
+            f"{rel.CONFIDENCE_Z:g}, unknown under {rel.MIN_DOF:g} degrees of freedom"
+        ),
         "sample_rate_hz": FS_HZ,
         "tau_s": 1.0,
         "horizon_s": 5.0,
         "paths_per_case": n_paths,
         "cases": results,
-        "worst_margin": worst,
-        "worst_margin_upper95": worst_upper,
+        "worst_margin": finite(worst),
+        "worst_margin_upper95": finite(worst_upper),
         "conservative": worst_upper >= 0.0,
+        "modulation_unknown": informative,
+        "modulation_unknown_worst_margin": finite(info_low),
+        "node_estimator": "bounded" if BOUNDED_RELIABILITY else "point",
+        "point_estimate": {
+            "worst_margin": finite(point_worst),
+            "worst_margin_upper95": finite(point_upper),
+            "conservative": point_upper >= 0.0,
+        },
     }

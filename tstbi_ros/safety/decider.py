@@ -112,7 +112,9 @@ class Decider:
             self.response_problem = str(exc)
             self.index_conds = []
             return None
-        self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
+        self.index_conds = index_conditions(
+            self.states, self.cfg, self.target_mps, bool(self.alerts)
+        )
         return self._lookahead_due(sample, now)
 
     def ground(self, station_id: str, accepted: bool, ended: bool, now: float) -> None:
@@ -144,7 +146,9 @@ class Decider:
         )
         self.current_unsafe = unsafe_reason(tried, target_mps)
         self.lookahead_since = started_at
-        self.index_conds = index_conditions(self.states, self.cfg, self.target_mps)
+        self.index_conds = index_conditions(
+            self.states, self.cfg, self.target_mps, bool(self.alerts)
+        )
 
     def fail(self, text: str) -> Advisory | None:
         """The safety loop's own unexpected failure: the configured level (STOP, latched)."""

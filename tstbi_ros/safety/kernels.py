@@ -23,23 +23,22 @@ _DBL_MAX = np.finfo(np.float64).max
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def first_passage_step(x, state, a, a_fast, hold_decay):
-    """One sample of the running moments of every channel, in place (exponential forgetting
-    by ``a``, and ``a_fast`` for the fast pair): state columns [mean, E[x^2], fast mean,
-    fast E[x^2], held variance]; the held variance follows the larger of the two variance
-    estimates up and decays by ``hold_decay`` per sample."""
+def first_passage_step(x, g2, state, a):
+    """One sample of the running moments of every channel, in place: state columns
+    [mean, E[x^2], squared modulation] for the slow, fast and long estimates (columns 0-2,
+    3-5, 6-8), forgetting by a[0], a[1], a[2]; ``g2`` is the squared modulation function at
+    this sample (1 for a stationary process)."""
     for i in range(x.size):
         v = x[i]
-        state[i, 0] += a * (v - state[i, 0])
-        state[i, 1] += a * (v * v - state[i, 1])
-        state[i, 2] += a_fast * (v - state[i, 2])
-        state[i, 3] += a_fast * (v * v - state[i, 3])
-        var = max(state[i, 1] - state[i, 0] ** 2, state[i, 3] - state[i, 2] ** 2, 0.0)
-        state[i, 4] = max(var, state[i, 4] * hold_decay)
+        for e in range(3):
+            c = 3 * e
+            state[i, c] += a[e] * (v - state[i, c])
+            state[i, c + 1] += a[e] * (v * v - state[i, c + 1])
+            state[i, c + 2] += a[e] * (g2 - state[i, c + 2])
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def first_passage_bank_step(x, bank, zb, power, a):
+def first_passage_bank_step(x, bank, zb, power, power_long, a, a_long):
     """The band-pass bank on every channel: per band two equal biquads in cascade (direct form
     II transposed; b1 = 0; states zb (channels, bands, 4)), the squared output averaged with
     forgetting ``a`` into ``power`` (channels, bands)."""
@@ -53,13 +52,18 @@ def first_passage_bank_step(x, bank, zb, power, a):
                 zb[i, j, 2 * st + 1] = b2 * v - a2 * y
                 v = y
             power[i, j] += a * (v * v - power[i, j])
+            power_long[i, j] += a_long * (v * v - power_long[i, j])
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def spectral_shape(power, omega, width_hz, i):
     """(nu0 Hz, Vanmarcke's q, statistical bandwidth B_e Hz) of channel i from its band
     powers: lambda_k = sum omega_j^k P_j, nu0 = sqrt(l2 / l0) / 2 pi,
-    q = sqrt(1 - l1^2 / (l0 l2)), B_e = (sum P_j)^2 / sum (P_j^2 / width_j)."""
+    q = sqrt(1 - l1^2 / (l0 l2)); B_e the smaller of the bank's (sum P_j)^2 /
+    sum (P_j^2 / width_j) and a single-mode response's pi^2 q^2 nu0 / 2 (an oscillator of
+    damping zeta: q^2 = 4 zeta / pi, B_e = 2 pi zeta f0): the bank's overlapping bands
+    widen a narrow spectrum (a 2 Hz, 5 % oscillator's 0.63 Hz reads ~1.4 Hz), which would
+    overstate the estimates' degrees of freedom."""
     l0 = l1 = l2 = sq = 0.0
     for j in range(omega.size):
         pw = max(power[i, j], 0.0)
@@ -67,10 +71,11 @@ def spectral_shape(power, omega, width_hz, i):
         l1 += omega[j] * pw
         l2 += omega[j] * omega[j] * pw
         sq += pw * pw / width_hz[j]
-    if l0 <= 0.0 or l2 <= 0.0:
-        return 0.0, 1.0, 1.0
-    q = math.sqrt(min(max(1.0 - l1 * l1 / (l0 * l2), 0.0), 1.0))
-    return math.sqrt(l2 / l0) / (2 * math.pi), min(max(q, 0.05), 1.0), l0 * l0 / sq
+    if l0 <= 0.0 or l2 <= 0.0:  # a constant signal: no crossings, its variance certain
+        return 0.0, 1.0, math.inf
+    q = min(max(math.sqrt(min(max(1.0 - l1 * l1 / (l0 * l2), 0.0), 1.0)), 0.05), 1.0)
+    nu0 = math.sqrt(l2 / l0) / (2 * math.pi)
+    return nu0, q, min(l0 * l0 / sq, 0.5 * math.pi * math.pi * q * q * nu0)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -93,11 +98,37 @@ def vanmarcke_rate(r, nu0, q, two_sided):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _chi2_lower(n, z):
+def chi2_lower(n, z):
     """Wilson-Hilferty: the lower quantile of chi-square with n degrees of freedom at the
-    standard normal quantile -z, over n (floored at 0.02)."""
+    standard normal quantile -z, over n (floored at 1e-6; z = 0: the median over n)."""
     h = 2.0 / (9.0 * n)
-    return max((1.0 - h - z * math.sqrt(h)) ** 3, 0.02)
+    return max(1.0 - h - z * math.sqrt(h), 0.01) ** 3
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def bounded_variance(state, power, power_long, omega, width_hz, averaging_s, z, i):
+    """(variance of the stationary process behind channel i, nu0, q, degrees of freedom of
+    the long estimate): the larger of the slow and fast estimates (each over its mean
+    squared modulation, scaled to its chi-square median) and the long estimate's upper
+    confidence bound v n / chi2_n(lower, z); n = 2 B_e T_a per estimate (T_a its
+    ``averaging_s``), B_e from the long-window spectrum (a short window's shape is too
+    noisy: a calm second of a narrow-band process can read q 0.5 for 0.23). NaN when no
+    estimate has seen any modulation yet."""
+    nu0, q, _ = spectral_shape(power, omega, width_hz, i)
+    _, _, b_e = spectral_shape(power_long, omega, width_hz, i)
+    v = -1.0
+    n_long = 1.0
+    for e in range(3):
+        c = 3 * e
+        g2 = state[i, c + 2]
+        if g2 <= 1e-12:
+            continue
+        n = max(2.0 * b_e * averaging_s[e], 1.0) if averaging_s[e] > 0.0 else 1.0
+        var = max(state[i, c + 1] - state[i, c] ** 2, 0.0) / g2
+        v = max(v, var / chi2_lower(n, z if e == 2 else 0.0))
+        if e == 2:
+            n_long = n
+    return (v if v >= 0.0 else math.nan), nu0, q, n_long
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -107,57 +138,57 @@ def first_passage_reliability(
     two_sided,
     state,
     power,
+    power_long,
     omega,
     width_hz,
     averaging_s,
-    trend_horizon_s,
-    tau_s,
     z,
+    min_dof,
+    g2_ahead,
     duration_s,
     channels,
 ):
     """Reliability of staying below ``upper`` (and above ``lower`` if two-sided) for
-    ``duration_s``, per channel into ``channels``; returns their product. See
+    ``duration_s``, per channel into ``channels``; returns their product. ``g2_ahead``: the
+    squared modulation at equal steps over the duration (one value: stationary). A channel
+    whose long estimate has fewer than ``min_dof`` degrees of freedom is unknown (NaN). See
     :mod:`tstbi_ros.safety.reliability` for the estimator."""
     total = 1.0
+    m = g2_ahead.size
     for i in range(upper.size):
-        v_slow = max(state[i, 1] - state[i, 0] ** 2, 0.0)
-        v_fast = max(state[i, 3] - state[i, 2] ** 2, 0.0)
-        mu = state[i, 2]
-        # a growing variance: b = 2 (v_fast - v_slow) / tau (the fast estimate lags tau / 2,
-        # the slow one tau), once both forget exponentially; v now = v_fast + b tau / 2
-        trend = 0.0
-        if averaging_s >= 2.0 * tau_s and trend_horizon_s > 0.0:
-            trend = max(2.0 * (v_fast - v_slow) / tau_s, 0.0)
-        v_now = max(v_slow, v_fast + 0.5 * tau_s * trend)
-        nu0, q, b_e = spectral_shape(power, omega, width_hz, i)
-        n = max(2.0 * b_e * averaging_s, 1.0)
-        k2 = 1.0 / _chi2_lower(n, z)  # the variance's upper confidence bound / estimate
+        v, nu0, q, n = bounded_variance(
+            state, power, power_long, omega, width_hz, averaging_s, z, i
+        )
+        if not math.isfinite(v) or n < min_dof:
+            channels[i] = math.nan
+            total = math.nan
+            continue
         floor = 1e-24 * (abs(upper[i]) + abs(lower[i]) + 1e-30) ** 2
-        v0 = max(v_now * k2, state[i, 4], floor)
-        shift = z * math.sqrt(v0 / n)  # the mean's uncertainty, towards the barrier
-        # the rate varies over the horizon only with a trend; otherwise one evaluation
-        span = min(duration_s, trend_horizon_s) if trend > 0.0 else 0.0
-        n_pts = 9 if span > 0.0 else 1
+        v = max(v, floor / max(g2_ahead[0], 1e-12))
+        # the mean (not modulated): of the three estimates the one nearest each barrier,
+        # moved towards it by its uncertainty
+        shift = z * math.sqrt(v * g2_ahead[0] / n)
+        mu_up = max(state[i, 0], state[i, 3], state[i, 6]) + shift
+        mu_lo = min(state[i, 0], state[i, 3], state[i, 6]) - shift
         integral = 0.0
         r_start = math.inf
         prev = 0.0
-        for k in range(n_pts):
-            s = span * k / (n_pts - 1) if k else 0.0
-            sig = math.sqrt(v0 + k2 * trend * s)
-            r_up = (upper[i] - mu - shift) / sig
+        for k in range(m):
+            sig = math.sqrt(max(v * g2_ahead[k], floor))
+            r_up = (upper[i] - mu_up) / sig
             nu = vanmarcke_rate(r_up, nu0, q, two_sided)
             r_min = r_up
             if two_sided:
-                r_lo = (mu - shift - lower[i]) / sig
+                r_lo = (mu_lo - lower[i]) / sig
                 nu += vanmarcke_rate(r_lo, nu0, q, True)
                 r_min = min(r_up, r_lo)
             if k == 0:
                 r_start = r_min
             else:
-                integral += 0.5 * (prev + nu) * span / (n_pts - 1)
+                integral += 0.5 * (prev + nu) * duration_s / (m - 1)
             prev = nu
-        integral += prev * (duration_s - span)
+        if m == 1:
+            integral = prev * duration_s
         if r_start <= 0.0:
             start = 0.0
         elif two_sided:
@@ -172,14 +203,14 @@ def first_passage_reliability(
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def expected_extreme(state, power, omega, width_hz, duration_s, two_sided, out):
     """Davenport's expected largest value (|value| if two-sided) per channel into ``out``,
-    from the fast mean and the larger variance estimate."""
+    from the fast mean and the larger of the slow and fast variance estimates."""
     for i in range(out.size):
         nu0, _, _ = spectral_shape(power, omega, width_hz, i)
         n = max(nu0 * duration_s * (2 if two_sided else 1), math.e)
         ln = math.sqrt(2.0 * math.log(n))
         g = ln + 0.5772 / ln
-        v = max(state[i, 1] - state[i, 0] ** 2, state[i, 3] - state[i, 2] ** 2, 0.0)
-        mean = state[i, 2]
+        v = max(state[i, 1] - state[i, 0] ** 2, state[i, 4] - state[i, 3] ** 2, 0.0)
+        mean = state[i, 3]
         centre = abs(mean) if two_sided else mean
         out[i] = centre + g * math.sqrt(v)
 
@@ -204,15 +235,28 @@ def warm_up() -> None:
     so that the first responses of a stream do not wait for it (a one-off stall of a few
     hundred ms delays every response queued behind it)."""
     one = np.ones(2)
-    state = np.ones((2, 5))
+    state = np.ones((2, 9))
     bank = np.ones((3, 4)) * 0.1
     zb = np.zeros((2, 3, 4))
     power = np.ones((2, 3))
     omega, width = np.ones(3), np.ones(3)
-    first_passage_step(one, state, 0.5, 0.5, 0.99)
-    first_passage_bank_step(one, bank, zb, power, 0.5)
+    first_passage_step(one, 1.0, state, np.full(3, 0.5))
+    first_passage_bank_step(one, bank, zb, power, power.copy(), 0.5, 0.1)
     first_passage_reliability(
-        one, -one, True, state, power, omega, width, 2.0, 2.0, 1.0, 1.0, 1.0, np.empty(2)
+        one,
+        -one,
+        True,
+        state,
+        power,
+        power,
+        omega,
+        width,
+        np.ones(3),
+        1.0,
+        1.0,
+        one,
+        1.0,
+        np.empty(2),
     )
     expected_extreme(state, power, omega, width, 1.0, True, np.empty(2))
     sos_step(np.ones((1, 6)), np.zeros((1, 2, 2)), one, np.empty(2))

@@ -66,6 +66,7 @@ class FailSafe:
     train_state_silent_during_alert: int
     assessment_pending: int
     assessment_s: float
+    reliability_unknown_during_alert: int
     safety_failed: int
 
 

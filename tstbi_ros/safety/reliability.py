@@ -3,55 +3,55 @@ crossing, from running estimates of the response's evolutionary spectrum (Zeng e
 after its refs. [35, 36]; Vanmarcke 1975; Priestley's evolutionary spectra).
 
 For each channel (a wheel, a wheelset, a car) the evaluated signal x(t) is treated as a
-Gaussian process with a slowly varying spectrum, estimated as it streams:
+Gaussian process g(t) y(t), y stationary and g a known uniform modulation (1 unless given: the
+evolutionary form of the PEM paper), estimated as it streams:
 
-- moments: exponentially weighted mean and mean square with time constant ``tau_s`` (the
-  variance v), and a fast pair at ``tau_s / 2``; plain running means until ``tau_s`` is covered;
+- moments: three exponentially weighted estimates of the mean and mean square, slow
+  (time constant ``tau_s``), fast (``tau_s / 2``) and long (``LONG_TAU_S``), each divided by
+  its own running mean of g^2; plain running means until each time constant is covered;
 - spectrum: a bank of band-pass filters (fourth order, 1/4 octave, 0.2 Hz to 0.3 x the sample
-  rate), their squared outputs averaged over ``tau_s`` - Priestley's double-window estimate of
-  the evolutionary spectrum. Its moments lambda_k = sum w_j^k P_j give the mean crossing rate
-  nu0 = sqrt(l2 / l0) / 2 pi, Vanmarcke's bandwidth q = sqrt(1 - l1^2 / (l0 l2)) (the bank's
-  own band width keeps q >= ~0.13: the conservative side) and the statistical bandwidth
-  B_e = (sum P)^2 / sum (P^2 / width);
-- sampling error: the variance estimate over the averaging time T_a (2 tau, or the time seen)
-  has n = 2 B_e T_a degrees of freedom; the kernel can raise the variance to its upper
-  confidence bound v n / chi2_n(lower, z) (Wilson-Hilferty) and move the mean by z sqrt(v / n)
-  towards the barrier. ``CONFIDENCE_Z`` is 0 (the bound off; the variance is still divided by
-  the chi-square median over n, (1 - 2 / (9 n))^3, 3 % at n = 20, and the mean not moved):
-  at z = 1.645 (one-sided 95 %) a crossing without an earthquake read R 0.985 on the wheel
-  unloading (8 cars, 300 km/h; the 20 Hz unloading of the irregularity alone is large, see the
-  README), a REDUCE_SPEED on the approach of every train, and the calibration above R 0.9 did
-  not become conservative either;
-- non-stationarity: the variance used is the larger of the slow and fast estimates: a rising
-  response is followed within tau / 2. The kernel can also hold the larger estimate's running
-  maximum (decaying with ``HOLD_S``), so that a lull does not read as calm, but does not by
-  default: over the 25 s left to a train 1.5 km before the bridge (the early-warning
-  scenario) a 5 s hold made the irregularity's wheel unloading read R 0.9895, a REDUCE_SPEED
-  with no earthquake at the bridge. The kernel can
-  extrapolate a growing variance (b = 2 (v_f - v_s) / tau over ``TREND_HORIZON_TAU`` tau) but
-  does not by default: the sampling noise in v_f - v_s of an ordinary crossing then reads as
-  growth and a run without an earthquake as unreliable (wheel unloading R 0.002 against 0.985
-  without it, 8 cars at 300 km/h).
+  rate), their squared outputs averaged over ``tau_s`` (the shape: nu0 = sqrt(l2 / l0) / 2 pi
+  and Vanmarcke's q = sqrt(1 - l1^2 / (l0 l2)) from its moments l_k = sum w_j^k P_j; the
+  bank's leakage keeps q >= ~0.13, the conservative side) and over the long time constant
+  from ``SETTLE_S`` on (after the bank has rung up), whose statistical bandwidth
+  B_e = min((sum P)^2 / sum (P^2 / width), pi^2 q^2 nu0 / 2) gives the long estimate's
+  degrees of freedom n = 2 B_e T_a (T_a the time it has averaged, at most 2 x its time
+  constant; the second form of B_e is a single-mode response's, which the bank's overlapping
+  bands would otherwise overstate);
+- the variance used: the larger of the slow and fast estimates (each scaled to its chi-square
+  median) and the long estimate's upper confidence bound v n / chi2_n(lower, z) at
+  ``CONFIDENCE_Z`` (99.9 %, Wilson-Hilferty); the mean: of the three, the one nearest each
+  barrier, moved towards it by z sqrt(v / n). The slow and fast estimates follow a rising
+  response within tau / 2; the long bound is what makes the estimate conservative: from a
+  few seconds of data a variance can read a fraction of the truth, and a reliability taken
+  at face value from it is far too high (Monte Carlo, 2 Hz narrow band, barriers at 2.5-3.5
+  sigma: predictions of R >= 0.99 survived in 74-98 % of the cases without the bound).
+  With fewer than ``MIN_DOF`` degrees of freedom the reliability is unknown (NaN): a 2 Hz,
+  5 %-damped response (B_e 0.63 Hz) never has them within the long window, the wheel forces
+  (B_e of some Hz) after a few seconds.
 
-The out-crossing rate of a barrier at r(s) = (b - mu) / sigma(s) is Vanmarcke's
-nu_b = nu0 exp(-r^2 / 2) (1 - exp(-c q^1.2 r)) / (1 - exp(-r^2 / 2)), c = sqrt(pi / 2) per side
-of a two-sided (double) barrier, sqrt(2 pi) for a one-sided (single) barrier; the reliability
-over the remaining time T is R = A exp(-int_0^T nu(s) ds) with A the probability of starting
+The out-crossing rate of a barrier at r(s) = (b - mu) / sigma(s), sigma(s)^2 = v g(t + s)^2,
+is Vanmarcke's nu_b = nu0 exp(-r^2 / 2) (1 - exp(-c q^1.2 r)) / (1 - exp(-r^2 / 2)),
+c = sqrt(pi / 2) per side of a two-sided (double) barrier, sqrt(2 pi) for a one-sided
+(single) barrier; the reliability over the remaining time T is R = A exp(-int_0^T nu(s) ds)
+(trapezoidal over ``AHEAD_POINTS`` times when modulated) with A the probability of starting
 inside (1 - exp(-r0^2 / 2), the envelope, for two-sided; Phi(r0) one-sided). An index's
 reliability is the product over its channels (independence: conservative for correlated
 wheels). ``tstbi check reliability`` measures the calibration on synthetic processes. The
-expected extreme (Zeng et al. 2015 eq. 35, first part) is mu + g sigma with Davenport's peak factor
-g = sqrt(2 ln(nu0 T)) + 0.5772 / sqrt(2 ln(nu0 T)). Before ``min_time_s`` of data the estimates
-are unknown (NaN).
+expected extreme (Zeng et al. 2015 eq. 35, first part) is mu + g sigma with Davenport's peak
+factor g = sqrt(2 ln(nu0 T)) + 0.5772 / sqrt(2 ln(nu0 T)), from the slow and fast estimates.
+Before ``min_time_s`` of data the estimates are unknown (NaN).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 from tstbi_ros.safety.kernels import (
+    bounded_variance,
     expected_extreme,
     first_passage_bank_step,
     first_passage_reliability,
@@ -61,9 +61,13 @@ from tstbi_ros.safety.kernels import (
 BANK_LOW_HZ = 0.2
 BANK_FRACTION = 0.3  # highest band centre / sample rate
 BANDS_PER_OCTAVE = 4
-CONFIDENCE_Z = 0.0  # the sampling-error bound's normal quantile (0: off; see the docstring)
-HOLD_S = 0.0  # the held variance decays with this time constant (0: no hold)
-TREND_HORIZON_TAU = 0.0  # a growing variance extrapolated over this many tau (0: not at all)
+LONG_TAU_S = 10.0  # time constant of the long estimate (the calibrated bound)
+CONFIDENCE_Z = 3.09  # the long estimate's one-sided bound: 99.9 %
+SETTLE_S = 1.0  # the bank rings up: its long spectrum (the degrees of freedom) starts after this
+MIN_DOF = 60.0  # fewer degrees of freedom in the long estimate: the reliability is unknown
+AHEAD_POINTS = 41  # a modulated forecast: the rate at this many times over the horizon
+
+Modulation = Callable[[np.ndarray], np.ndarray]
 
 
 def band_bank(sample_rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -86,20 +90,38 @@ def band_bank(sample_rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 class FirstPassage:
     """Running estimates of ``n_channels`` signals and their first-passage reliability; the
-    per-sample loops are compiled (:mod:`tstbi_ros.safety.kernels`)."""
+    per-sample loops are compiled (:mod:`tstbi_ros.safety.kernels`). ``modulation``: the
+    uniform modulation function g(t) of the process, if known (the evolutionary form);
+    without it the process is taken as stationary from now on. ``bounded`` false: the point
+    estimate (z = 0, no minimum of degrees of freedom): not conservative (see
+    ``tstbi check reliability``), what the safety node runs until the irregularity's wheel
+    unloading is physical (see the README)."""
 
-    def __init__(self, n_channels: int, tau_s: float = 1.0, min_time_s: float = 0.5) -> None:
+    def __init__(
+        self,
+        n_channels: int,
+        tau_s: float = 1.0,
+        min_time_s: float = 0.5,
+        long_tau_s: float = LONG_TAU_S,
+        modulation: Modulation | None = None,
+        bounded: bool = True,
+    ) -> None:
         self.tau = tau_s
+        self.taus = np.array([tau_s, tau_s / 2.0, max(long_tau_s, tau_s)])
         self.min_time = min_time_s
         self.n = n_channels
-        # mean, E[x^2], fast mean, fast E[x^2], held variance
-        self.state = np.zeros((n_channels, 5))
+        self.modulation = modulation
+        self.z, self.min_dof = (CONFIDENCE_Z, MIN_DOF) if bounded else (0.0, 0.0)
+        # per estimate (slow, fast, long): mean, E[x^2], mean squared modulation
+        self.state = np.zeros((n_channels, 9))
         self._bank: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._zb = np.zeros((n_channels, 0, 4))
         self.power = np.zeros((n_channels, 0))
+        self.power_long = np.zeros((n_channels, 0))
         self._t0 = math.nan
         self._t = math.nan
         self._count = 0
+        self._count_long = 0
 
     @property
     def known(self) -> bool:
@@ -107,18 +129,26 @@ class FirstPassage:
 
     @property
     def mean(self) -> np.ndarray:
-        return self.state[:, 2]
+        return self.state[:, 3]
 
     @property
     def std(self) -> np.ndarray:
         return np.sqrt(np.maximum(self.state[:, 1] - self.state[:, 0] ** 2, 0.0))
 
+    def _g2(self, t_s: np.ndarray) -> np.ndarray:
+        if self.modulation is None:
+            return np.ones(np.shape(t_s))
+        return np.asarray(self.modulation(np.asarray(t_s, dtype=float)), dtype=float) ** 2
+
     def update(self, t_s: float, x: np.ndarray) -> None:
         x = np.ascontiguousarray(x, dtype=float)
+        g2 = float(self._g2(np.array(t_s)))
         if not math.isfinite(self._t0):
             self._t0 = self._t = t_s
-            self.state[:, 0] = self.state[:, 2] = x
-            self.state[:, 1] = self.state[:, 3] = x * x
+            for c in (0, 3, 6):
+                self.state[:, c] = x
+                self.state[:, c + 1] = x * x
+                self.state[:, c + 2] = g2
             return
         dt = t_s - self._t
         if dt <= 0:
@@ -128,16 +158,31 @@ class FirstPassage:
             n_b = self._bank[0].shape[0]
             self._zb = np.zeros((self.n, n_b, 4))
             self.power = np.zeros((self.n, n_b))
+            self.power_long = np.zeros((self.n, n_b))
         self._t = t_s
         self._count += 1
         # the plain running mean until tau is covered, then exponential forgetting
-        a = max(min(1.0, dt / self.tau), 1.0 / (self._count + 1))
-        a_fast = max(min(1.0, 2.0 * dt / self.tau), 1.0 / (self._count + 1))
-        first_passage_step(x, self.state, a, a_fast, math.exp(-dt / HOLD_S) if HOLD_S > 0 else 0.0)
-        first_passage_bank_step(x - self.state[:, 0], self._bank[0], self._zb, self.power, a)
+        a = np.maximum(np.minimum(1.0, dt / self.taus), 1.0 / (self._count + 1))
+        first_passage_step(x, g2, self.state, a)
+        a_long = 0.0
+        if t_s - self._t0 > SETTLE_S:
+            self._count_long += 1
+            a_long = max(min(1.0, dt / self.taus[2]), 1.0 / self._count_long)
+        first_passage_bank_step(
+            x - self.state[:, 0],
+            self._bank[0],
+            self._zb,
+            self.power,
+            self.power_long,
+            a[0],
+            a_long,
+        )
 
-    def _averaging_s(self) -> float:
-        return min(self._t - self._t0, 2.0 * self.tau)
+    def _averaging_s(self) -> np.ndarray:
+        seen = self._t - self._t0
+        t_a = np.minimum(seen, 2.0 * self.taus)
+        t_a[2] = min(max(seen - SETTLE_S, 0.0), 2.0 * self.taus[2])  # the long spectrum's time
+        return t_a
 
     def spectral(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(nu0 Hz, q, B_e Hz) per channel (for tests and diagnostics)."""
@@ -150,6 +195,22 @@ class FirstPassage:
         rows = [spectral_shape(self.power, omega, width, i) for i in range(self.n)]
         return tuple(np.array(c) for c in zip(*rows, strict=True))  # type: ignore[return-value]
 
+    def bounded_variance(self) -> np.ndarray:
+        """The variance the reliability uses per channel, of the stationary process behind the
+        modulation (for tests and diagnostics)."""
+        if self._bank is None:
+            return np.full(self.n, math.nan)
+        _, omega, width = self._bank
+        t_a = self._averaging_s()
+        return np.array(
+            [
+                bounded_variance(
+                    self.state, self.power, self.power_long, omega, width, t_a, self.z, i
+                )[0]
+                for i in range(self.n)
+            ]
+        )
+
     def reliability(
         self, upper: np.ndarray, lower: np.ndarray | None, duration_s: float
     ) -> tuple[float, np.ndarray]:
@@ -161,6 +222,10 @@ class FirstPassage:
             return 1.0, np.ones(self.n)
         upper = np.ascontiguousarray(upper, dtype=float)
         _, omega, width = self._bank
+        if self.modulation is None:
+            g2_ahead = np.ones(1)
+        else:
+            g2_ahead = self._g2(self._t + np.linspace(0.0, duration_s, AHEAD_POINTS))
         channels = np.empty(self.n)
         total = first_passage_reliability(
             upper,
@@ -168,12 +233,13 @@ class FirstPassage:
             lower is not None,
             self.state,
             self.power,
+            self.power_long,
             omega,
             width,
             self._averaging_s(),
-            TREND_HORIZON_TAU * self.tau,
-            self.tau,
-            CONFIDENCE_Z,
+            self.z,
+            self.min_dof,
+            g2_ahead,
             float(duration_s),
             channels,
         )

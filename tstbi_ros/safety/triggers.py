@@ -243,19 +243,30 @@ def _demand(
 
 
 def index_conditions(
-    states: list[IndexState], cfg: PolicyConfig, target_speed_mps: float = math.nan
+    states: list[IndexState],
+    cfg: PolicyConfig,
+    target_speed_mps: float = math.nan,
+    alert_active: bool = False,
 ) -> list[Condition]:
-    """Conditions of the safety indices (comfort indices never act)."""
+    """Conditions of the safety indices (comfort indices never act). Before the running
+    estimates have ``min_time_s`` of data the index is waiting; a reliability whose long
+    estimate has too few degrees of freedom is unknown and, during an alert, at least
+    ``reliability_unknown_during_alert`` (an unknown reliability never reads as reliable
+    then; without an alert the index values and their predicted extremes act alone)."""
     t = cfg.indices
     h = t.hysteresis
     out = []
     for s in states:
         if s.comfort_only:
             continue
-        if not math.isfinite(s.reliability) or not math.isfinite(s.predicted_ratio):
+        if not math.isfinite(s.predicted_ratio):
+            out.append(_fixed(cfg.fail_safe.waiting, "waiting", f"{s.name}: not yet estimated"))
+        elif not math.isfinite(s.reliability) and alert_active:
             out.append(
                 _fixed(
-                    cfg.fail_safe.waiting, "waiting", f"{s.name}: reliability not yet estimated"
+                    cfg.fail_safe.reliability_unknown_during_alert,
+                    "reliability_unknown",
+                    f"{s.name}: reliability unknown during an alert (too little data)",
                 )
             )
         rel = s.reliability if math.isfinite(s.reliability) else 1.0
