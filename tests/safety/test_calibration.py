@@ -55,7 +55,7 @@ def test_check_reliability_json():
 
 @pytest.mark.slow
 def test_calibration_is_conservative_where_the_policy_acts():
-    """The full calibration (24 cases, 2000 paths): in every bin of predicted R >= 0.9 the
+    """The full calibration (40 cases, 2000 paths): in every bin of predicted R >= 0.9 the
     observed survival is at or above the prediction within its 95 % interval; the broad-band
     cases (the wheel forces' kind) are predicted, not all declined."""
     doc = json.loads(tstbi("check", "reliability", "--json").stdout)

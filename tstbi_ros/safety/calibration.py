@@ -8,7 +8,7 @@ count and the binomial (Wilson) 95 % interval.
 Processes: white noise through a single-degree-of-freedom filter (Clough-Penzien's building block),
 narrow band (2 Hz, damping 0.05: Vanmarcke q ~ 0.25) and broad band (5 Hz, damping 0.5), stationary
 or uniformly modulated (Jennings' envelope: t^2 rise over 2 s, 4 s of strong motion, exponential
-decay), barriers one-sided (x < b) and two-sided (|x| < b) at 2.5, 3 and 3.5 standard deviations of
+decay), barriers one-sided (x < b) and two-sided (|x| < b) at 2.5 to 4.5 standard deviations of
 the strong-motion phase. A modulated process's estimator is given its modulation function (the
 evolutionary form, as the PEM paper's eq. 35 assumes); ``modulation_unknown`` repeats those cases
 with the stationary estimator, for information: no estimator foresees from the past alone a rise it
@@ -153,6 +153,7 @@ def _case_result(case: Case, pairs: list[tuple[float, bool]]) -> dict:
         "case": case.name,
         "predictions": len(pairs),
         "unknown": unknown,
+        "survived": sum(ok for _, ok in pairs) / max(len(pairs), 1),
         "bins": bin_results(pairs),
     }
 
@@ -167,7 +168,7 @@ def calibration(n_paths: int = 2000, quick: bool = False) -> dict:
         for band in ("narrow", "broad")
         for modulated in (False, True)
         for two in (True, False)
-        for level in ((3.0,) if quick else (2.5, 3.0, 3.5))
+        for level in ((3.0,) if quick else (2.5, 3.0, 3.5, 4.0, 4.5))
     ]
     results, informative = [], []
     worst = worst_upper = point_worst = point_upper = math.inf
