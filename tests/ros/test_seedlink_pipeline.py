@@ -152,3 +152,38 @@ def test_seedlink_feed_decides_as_the_file_replay(tmp_path, spawn):
     gm_diag = [st for m in diags for st in m.status if st.name.startswith("ground_motion: ")]
     keys = {kv.key for st in gm_diag for kv in st.values}
     assert {"feed_latency_ms_last", "feed_problems"} <= keys
+
+
+def test_a_live_station_falling_silent_during_an_alert_stops_the_train(tmp_path, spawn):
+    """Fault case on the live path: the middle station's records stop 2.3 s into the feed,
+    after the alerts (1.99 s) and before the indices would stop the train (3.08 s). The
+    simulator cannot advance without that station's motion; the safety node must stop the
+    train for the lost input itself - a STOP whose cause is the silence, latched, naming no
+    index - and nothing below STOP after it (measured: REDUCE_SPEED at 2.15 s from the lateral
+    force's reliability, then STOP "no GroundMotion for 0.51 s from GM08 during an
+    earthquake alert" at the simulator's model time 2.19 s)."""
+    files, streams = _station_files(tmp_path)
+    silent_from = 2.3
+    records = sorted(
+        (
+            r
+            for s in streams
+            for r in records_of(s)
+            if not (r.station == "GM08" and r.due_s >= silent_from)
+        ),
+        key=lambda r: (r.due_s, r.station, r.channel),
+    )
+    with SeedLinkServer(records, rate=1.0) as server:
+        _replay, live = _scenarios(tmp_path, files, server.address)
+        adv, resp, _diags, log = _run(tmp_path, spawn, "live", live)
+    assert resp and "SeedLink feed ended by the server" in log
+    stops = [a for a in adv if a.level == 3]
+    assert stops, [(a.level, a.reason) for a in adv]
+    first = stops[0]
+    assert first.latched
+    assert set(first.causes) & {"ground_motion_stale", "simulator_silent"}, first.causes
+    index_names = {"derailment_factor", "wheel_unloading", "wheelset_lateral_force"}
+    assert not set(first.causes) & index_names
+    assert "GM08" in first.reason or "TrainResponse" in first.reason
+    after = adv[adv.index(first) :]
+    assert all(a.level == 3 for a in after)  # latched: nothing below STOP once stopped
