@@ -25,7 +25,7 @@ import numpy as np
 from scipy.sparse import coo_matrix, diags
 from scipy.sparse.linalg import splu
 
-from tstbi_ros.model.beam import shape_functions
+from tstbi_ros.model.beam import consistent_mass, shape_functions, stiffness
 from tstbi_ros.model.params import Track
 
 
@@ -40,34 +40,13 @@ class WheelOnRail:
 
 def _beam_matrices(n_el: int, h: float, ei: float, rho_a: float) -> tuple:
     """Global (2 (n_el + 1)) stiffness and consistent mass of a uniform Hermite beam."""
-    k_e = (ei / h**3) * np.array(
-        [
-            [12, 6 * h, -12, 6 * h],
-            [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-            [-12, -6 * h, 12, -6 * h],
-            [6 * h, 2 * h * h, -6 * h, 4 * h * h],
-        ]
-    )
-    m_e = (rho_a * h / 420.0) * np.array(
-        [
-            [156, 22 * h, 54, -13 * h],
-            [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-            [54, 13 * h, 156, -22 * h],
-            [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
-        ]
-    )
-    rows, cols, kv, mv = [], [], [], []
-    for e in range(n_el):
-        dofs = np.arange(2 * e, 2 * e + 4)
-        r, c = np.meshgrid(dofs, dofs, indexing="ij")
-        rows.append(r.ravel())
-        cols.append(c.ravel())
-        kv.append(k_e.ravel())
-        mv.append(m_e.ravel())
+    k_e, m_e = stiffness(ei, h), consistent_mass(rho_a, h)
+    dofs = 2 * np.arange(n_el)[:, None] + np.arange(4)  # (n_el, 4)
+    rows = np.repeat(dofs, 4, axis=1).ravel()
+    cols = np.tile(dofs, (1, 4)).ravel()
     n = 2 * (n_el + 1)
-    rows_a, cols_a = np.concatenate(rows), np.concatenate(cols)
-    k = coo_matrix((np.concatenate(kv), (rows_a, cols_a)), shape=(n, n)).tocsc()
-    m = coo_matrix((np.concatenate(mv), (rows_a, cols_a)), shape=(n, n)).tocsc()
+    k = coo_matrix((np.tile(k_e.ravel(), n_el), (rows, cols)), shape=(n, n)).tocsc()
+    m = coo_matrix((np.tile(m_e.ravel(), n_el), (rows, cols)), shape=(n, n)).tocsc()
     return k, m
 
 

@@ -33,8 +33,9 @@ from tstbi_ros.safety.reliability import FirstPassage
 
 # The safety node's reliability: the point estimate, not the calibrated bound. With the bound
 # (``tstbi check reliability``: conservative) a train on the early-warning approach read wheel
-# unloading R 0.9893 from the track irregularity alone, a REDUCE_SPEED with no earthquake:
-# the model's irregularity unloading is too large (issue: the rail mass under the wheel).
+# unloading R 0.9893 from the track irregularity alone, a REDUCE_SPEED with no earthquake
+# (that unloading is the German spectrum's through the P2 resonance: README, "Wheel unloading
+# from the irregularity alone"); the bound would slow every train.
 BOUNDED_RELIABILITY = False
 
 SIDE_LEFT, SIDE_RIGHT, SIDE_NONE = Side

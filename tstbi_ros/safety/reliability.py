@@ -94,8 +94,8 @@ class FirstPassage:
     uniform modulation function g(t) of the process, if known (the evolutionary form);
     without it the process is taken as stationary from now on. ``bounded`` false: the point
     estimate (z = 0, no minimum of degrees of freedom): not conservative (see
-    ``tstbi check reliability``), what the safety node runs until the irregularity's wheel
-    unloading is physical (see the README)."""
+    ``tstbi check reliability``), what the safety node runs (see
+    ``safety.indices.BOUNDED_RELIABILITY``)."""
 
     def __init__(
         self,
@@ -142,7 +142,7 @@ class FirstPassage:
 
     def update(self, t_s: float, x: np.ndarray) -> None:
         x = np.ascontiguousarray(x, dtype=float)
-        g2 = float(self._g2(np.array(t_s)))
+        g2 = 1.0 if self.modulation is None else float(self._g2(np.array(t_s)))
         if not math.isfinite(self._t0):
             self._t0 = self._t = t_s
             for c in (0, 3, 6):
