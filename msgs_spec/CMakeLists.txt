@@ -34,6 +34,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SafetyIndices.msg"
   "msg/SpeedAdvisory.msg"
   "msg/EarthquakeAlert.msg"
+  "msg/ReplayProgress.msg"
   "srv/GetAdvisory.srv"
   "srv/AcknowledgeStop.srv"
   DEPENDENCIES builtin_interfaces std_msgs

@@ -7,3 +7,5 @@ string limit_set                # name of the active limit set
 tstbi_msgs/SafetyIndex[] indices
 bool valid                      # false when the input could not be trusted (see detail)
 string detail                   # why the indices are not valid, empty otherwise
+uint64 advisory_sequence        # sequence of the SpeedAdvisory in force once the response
+                                # these indices come from was decided on

@@ -17,6 +17,7 @@ TYPES = [
     "tstbi_msgs/msg/SafetyIndices",
     "tstbi_msgs/msg/SpeedAdvisory",
     "tstbi_msgs/msg/EarthquakeAlert",
+    "tstbi_msgs/msg/ReplayProgress",
 ]
 
 

@@ -11,10 +11,18 @@ time, before the message it belongs to and at most ``clock_hz`` times per second
 so that nodes with ``use_sim_time`` follow the replay at any rate. ``start_offset_s`` skips the
 bag's first seconds; ``loops`` plays it that many times (0: until stopped), each pass's times
 shifted by the played span so that ``/clock`` never goes back.
+
+``lockstep`` mode (``tstbi replay``, see :mod:`tstbi_ros.ros.lockstep`): after each message the
+player waits until the ``lockstep_nodes`` have taken everything published since (their
+``ReplayProgress``); a GroundMotion block goes to the safety node's topic first, then to the
+simulator's. The ``collect_topics`` (the pipeline's outputs) are subscribed and written, as
+received, to the bag ``collect_bag``; the player finishes only when it holds every message the
+nodes say they published on them.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -23,7 +31,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from tstbi_ros.bag.msgdef import message_definition
 from tstbi_ros.bag.reader import BagReader
+from tstbi_ros.bag.writer import BagWriter
+from tstbi_ros.ros import lockstep as ls
 from tstbi_ros.ros import qos as rqos
 from tstbi_ros.ros.msgtypes import message_class
 from tstbi_ros.ros.params import Param, declare_parameters, non_empty, non_negative, positive
@@ -68,7 +79,23 @@ PARAMS = [
         "publisher history depth (messages)",
         lambda v: None if v >= 1 else "must be >= 1",
     ),
+    Param("lockstep", False, "lockstep replay: one message at a time, the pipeline quiescent"),
+    Param(
+        "lockstep_nodes",
+        ["simulator", "safety", "train"],
+        "lockstep: the nodes whose progress is waited for",
+    ),
+    Param("safety_ground_topic", ls.SAFETY_GROUND_TOPIC, "lockstep: the safety node's blocks"),
+    Param("step_timeout_s", 300.0, "lockstep: give up when one step takes longer (s)", positive),
+    Param("collect_topics", [], "lockstep: output topics to subscribe and write"),
+    Param("collect_bag", "", "lockstep: bag folder the collected topics are written to"),
 ]
+
+GROUND_MOTION_TYPE = "tstbi_msgs/msg/GroundMotion"
+
+
+class LockstepError(RuntimeError):
+    """A lockstep replay that cannot go on (a node that stopped reporting, lost messages)."""
 
 
 class PlayerNode(StreamWorker, Node):
@@ -104,7 +131,153 @@ class PlayerNode(StreamWorker, Node):
         )
         self.clock_published = 0
         self.published = 0
+        self.lockstep = bool(self.params["lockstep"])
+        if self.lockstep:
+            self._setup_lockstep()
         self.start_stream("player")
+
+    # -- lockstep -----------------------------------------------------------------------------
+    def _setup_lockstep(self) -> None:
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy
+        from tstbi_msgs.msg import ReplayProgress
+
+        p = self.params
+        self.own_published: dict[str, int] = dict.fromkeys(self.publishers_by_topic, 0)
+        self.safety_ground_pub = None
+        ground = [t for t in self.topics if self.reader.topics[t].type == GROUND_MOTION_TYPE]
+        if ground:
+            profile = QoSProfile(depth=self.params["depth"])
+            profile.reliability = ReliabilityPolicy.RELIABLE
+            self.safety_ground_pub = self.create_publisher(
+                message_class(GROUND_MOTION_TYPE), p["safety_ground_topic"], profile
+            )
+            self.own_published[p["safety_ground_topic"]] = 0
+        self.reports: dict[str, tuple[dict[str, int], dict[str, int]]] = {}
+        self.progress_changed = threading.Condition()
+        self.create_subscription(
+            ReplayProgress, ls.PROGRESS_TOPIC, self._on_progress, ls.PROGRESS_QOS
+        )
+        self.collected: dict[str, int] = {}
+        self.collect_writer = None
+        if p["collect_topics"]:
+            if not p["collect_bag"]:
+                raise ValueError("collect_topics needs collect_bag")
+            self.collect_writer = BagWriter(Path(p["collect_bag"]), overwrite=True)
+            types = dict(self.get_topic_names_and_types())
+            for topic in p["collect_topics"]:
+                type_name = _COLLECT_TYPES.get(topic) or (types.get(topic) or [""])[0]
+                if not type_name:
+                    raise ValueError(f"collect topic {topic}: type unknown")
+                if topic == "/speed_advisory":
+                    profile = rqos.LOCKSTEP_ADVISORY_QOS
+                else:
+                    profile = QoSProfile(
+                        depth=100000,
+                        history=HistoryPolicy.KEEP_LAST,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE,
+                    )
+                self.collect_writer.add_topic(
+                    topic, message_definition(type_name), [rqos.to_dict(profile)]
+                )
+                self.collected[topic] = 0
+                self.create_subscription(
+                    message_class(type_name), topic, self._collector(topic), profile, raw=True
+                )
+
+    def _collector(self, topic: str):
+        def on_message(data: bytes, info) -> None:
+            received = info.get("received_timestamp") if isinstance(info, dict) else None
+            log_time = int(received) if received else time.time_ns()
+            assert self.collect_writer is not None
+            self.collect_writer.write(topic, bytes(data), log_time)
+            with self.progress_changed:
+                self.collected[topic] += 1
+                self.progress_changed.notify_all()
+
+        return on_message
+
+    def _on_progress(self, msg) -> None:
+        taken = dict(zip(msg.inputs, (int(n) for n in msg.taken), strict=True))
+        published = dict(zip(msg.outputs, (int(n) for n in msg.published), strict=True))
+        with self.progress_changed:
+            self.reports[msg.node] = (taken, published)
+            self.progress_changed.notify_all()
+
+    def _totals(self) -> dict[str, int]:
+        total = dict(self.own_published)
+        for _, published in self.reports.values():
+            for topic, n in published.items():
+                total[topic] = total.get(topic, 0) + n
+        return total
+
+    def _wait_until(self, ready, what: str) -> None:
+        """Wait (in 50 ms slices, a stop request honoured) until ``ready()`` gives (True, _)."""
+        deadline = time.monotonic() + self.params["step_timeout_s"]
+        with self.progress_changed:
+            while True:
+                ok, pending = ready()
+                if ok or self._stop.is_set():
+                    return
+                if time.monotonic() > deadline:
+                    raise LockstepError(
+                        f"lockstep: {what} not reached in {self.params['step_timeout_s']:g} s "
+                        f"({pending})"
+                    )
+                self.progress_changed.wait(0.05)
+
+    def _everyone_reported(self) -> tuple[bool, str]:
+        missing = [n for n in self.params["lockstep_nodes"] if n not in self.reports]
+        return (not missing, f"no progress yet from {', '.join(missing)}")
+
+    def _quiescent(self) -> tuple[bool, str]:
+        ok, pending = self._everyone_reported()
+        if not ok:
+            return ok, pending
+        return ls.quiescent(self.reports, self.own_published)
+
+    def _collected_all(self) -> tuple[bool, str]:
+        total = self._totals()
+        for topic, n in self.collected.items():
+            if n < total.get(topic, 0):
+                return False, f"collected {n} of {total.get(topic, 0)} on {topic}"
+        return True, ""
+
+    def _step(self, pub, topic: str, data) -> None:
+        pub.publish(data)
+        with self.progress_changed:
+            self.own_published[topic] += 1
+        self._wait_until(self._quiescent, f"quiescence after message {self.published + 1}")
+
+    def _stream_lockstep(self) -> None:
+        self._wait_until(self._everyone_reported, "progress from every lockstep node")
+        self._wait_until(self._quiescent, "a quiescent pipeline before the first message")
+        for topic in self.collected:
+            self._wait_until(
+                lambda t=topic: (self.count_publishers(t) > 0, f"no publisher on {t}"),
+                f"a publisher on {topic}",
+            )
+        time.sleep(0.3)  # (matching is two-sided: the writers see the collector too)
+        begin = self.reader.start_ns + round(self.params["start_offset_s"] * 1e9)
+        for msg in self.reader.messages(self.topics):
+            if self._stop.is_set():
+                break
+            if msg.log_time_ns < begin:
+                continue
+            is_ground = self.reader.topics[msg.topic].type == GROUND_MOTION_TYPE
+            if is_ground and self.safety_ground_pub is not None:
+                # the safety node holds the samples before any response made from them
+                self._step(self.safety_ground_pub, self.params["safety_ground_topic"], msg.data)
+            self._step(self.publishers_by_topic[msg.topic], msg.topic, msg.data)
+            self.published += 1
+        self._wait_until(self._collected_all, "every output collected")
+        if self.collect_writer is not None:
+            self.collect_writer.close()
+        total = self._totals()
+        self.get_logger().info(
+            f"lockstep: played {self.published} messages from {self.reader.path}; collected "
+            + ", ".join(f"{t} {self.collected[t]}/{total.get(t, 0)}" for t in self.collected)
+        )
 
     def _wait_acked(self) -> None:
         late = self.wait_acked(
@@ -117,6 +290,9 @@ class PlayerNode(StreamWorker, Node):
                 )
 
     def _stream(self) -> None:
+        if self.lockstep:
+            self._stream_lockstep()
+            return
         if not wait_for_subscribers(
             list(self.publishers_by_topic.values()),
             self.params["wait_for_subscribers_s"],
@@ -172,4 +348,15 @@ class PlayerNode(StreamWorker, Node):
 
     def destroy_node(self) -> None:
         self.stop_stream()
+        writer = getattr(self, "collect_writer", None)
+        if writer is not None and not writer.closed:
+            writer.close()  # a replay stopped early keeps what it collected
         super().destroy_node()
+
+
+_COLLECT_TYPES = {  # the pipeline's outputs (their publishers may not be discovered yet)
+    "/train_response": "tstbi_msgs/msg/TrainResponse",
+    "/safety_indices": "tstbi_msgs/msg/SafetyIndices",
+    "/speed_advisory": "tstbi_msgs/msg/SpeedAdvisory",
+    "/train_state": "tstbi_msgs/msg/TrainState",
+}

@@ -43,6 +43,15 @@ ADVISORY_QOS = QoSProfile(
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(seconds=ADVISORY_LEASE_S),
 )
+# The same, deep enough that a lockstep replay (tstbi_ros.ros.lockstep) loses none of them.
+LOCKSTEP_ADVISORY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    liveliness=LivelinessPolicy.AUTOMATIC,
+    liveliness_lease_duration=Duration(seconds=ADVISORY_LEASE_S),
+)
 
 
 def to_dict(profile: QoSProfile) -> QosDict:

@@ -17,6 +17,11 @@ Every message is checked before use (GroundMotion blocks as the simulator checks
 TrainState by ``tstbi_ros.control.train_state``); a bad one is counted per topic and station
 and logged. During an alert no PROCEED goes out before the alert is assessed. An unexpected
 failure publishes a latched STOP naming it before the node exits 1.
+
+``lockstep:=true`` (replays, see ``tstbi_ros.ros.lockstep``; the look-ahead blocking or none):
+ages and silences are measured on the sample clock (a station's newest sample, a response's
+model time, a TrainState's model-time stamp) instead of the wall clock, there is no watchdog
+timer, and every callback reports its progress.
 """
 
 from __future__ import annotations
@@ -48,8 +53,9 @@ from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.ground_motion import ALERT_QOS
+from tstbi_ros.ros.lockstep import Progress
 from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters
-from tstbi_ros.ros.qos import ADVISORY_QOS
+from tstbi_ros.ros.qos import ADVISORY_QOS, LOCKSTEP_ADVISORY_QOS
 from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider, LookaheadRequest
@@ -106,6 +112,7 @@ PARAMS = [
     Param("advisory_topic", "/speed_advisory", "SpeedAdvisory topic"),
     Param("indices_topic", "/safety_indices", "SafetyIndices topic"),
     *STATION_INPUT,
+    Param("lockstep", False, "lockstep replay: sample clock, no watchdog, progress reported"),
 ]
 
 DEEP = QoSProfile(
@@ -123,6 +130,12 @@ class SafetyNode(Node):
     def __init__(self, node_name: str = "safety", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         p = self.params = declare_parameters(self, PARAMS)
+        self.lockstep = bool(p["lockstep"])
+        if self.lockstep and p["lookahead_mode"] == "process":
+            raise ValueError(
+                "lockstep needs lookahead_mode blocking or none (a search in a process of "
+                "its own answers at a time no replay can repeat)"
+            )
         safety_kernels.warm_up()  # not on the first responses of the stream
         self.cfg = load_policy(p["policy_file"] or None)
         self.lock = threading.RLock()
@@ -189,18 +202,37 @@ class SafetyNode(Node):
             lookahead_available=self.lookahead is not None,
         )
         self.last_train: TrainState | None = None
-        self.adv_pub = self.create_publisher(SpeedAdvisory, p["advisory_topic"], LATCHED)
-        self.idx_pub = self.create_publisher(SafetyIndices, p["indices_topic"], DEEP)
-        for cls, topic, callback, qos in (
+        inputs = (
             (TrainResponse, p["response_topic"], self._on_response, DEEP),
             (GroundMotion, p["ground_motion_topic"], self._on_ground, DEEP),
             (EarthquakeAlert, p["alert_topic"], self._on_alert, ALERT_QOS),
             (TrainState, p["train_state_topic"], self._on_train, 100),
-        ):
-            self.create_subscription(cls, topic, guarded(self, topic, callback), qos)
+        )
+        self.progress = Progress(
+            self,
+            self.lockstep,
+            [i[1] for i in inputs],
+            (p["indices_topic"], p["advisory_topic"]),
+            lambda: self.decider.model_time,
+        )
+        self.adv_pub = self.progress.publisher(
+            self.create_publisher(
+                SpeedAdvisory,
+                p["advisory_topic"],
+                LOCKSTEP_ADVISORY_QOS if self.lockstep else LATCHED,
+            )
+        )
+        self.idx_pub = self.progress.publisher(
+            self.create_publisher(SafetyIndices, p["indices_topic"], DEEP)
+        )
+        for cls, topic, callback, qos in inputs:
+            self.create_subscription(
+                cls, topic, self.progress.counted(topic, guarded(self, topic, callback)), qos
+            )
         self.create_service(GetAdvisory, "~/get_advisory", self._srv_get)
         self.create_service(AcknowledgeStop, "~/acknowledge_stop", self._srv_ack)
-        self.create_timer(0.05, guarded(self, "watchdog timer", self._watchdog))
+        if not self.lockstep:  # (in lockstep every decision follows a counted input)
+            self.create_timer(0.05, guarded(self, "watchdog timer", self._watchdog))
         self.diagnostics = NodeDiagnostics(self, "safety advice", self._diagnostic_status)
         self.advisories = 0
         self.error: BaseException | None = None
@@ -208,7 +240,20 @@ class SafetyNode(Node):
         self.get_logger().info(
             f"limit set {p['limit_set']!r}, look-ahead {p['lookahead_mode']}; "
             f"{LEVEL_NAMES[self.decider.policy.current.level]} until the pipeline is healthy"
+            + ("; lockstep replay" if self.lockstep else "")
         )
+        self.progress.report()
+
+    def _now(self, sample_clock_s: float | None = None) -> float:
+        """The decision loop's clock: the wall clock (monotonic), or in lockstep the sample
+        clock - ``sample_clock_s`` where the input carries its own model time, else the model
+        time reached."""
+        if not self.lockstep:
+            return time.monotonic()
+        if sample_clock_s is not None and math.isfinite(sample_clock_s):
+            return sample_clock_s
+        t = self.decider.model_time
+        return t if math.isfinite(t) else 0.0
 
     def _diagnostic_status(self) -> Status:
         """Health for /diagnostics: ERROR without a limit set, WARN on untrusted input."""
@@ -268,7 +313,7 @@ class SafetyNode(Node):
             ),
         )
         envelope = ""  # what the message says of itself, beyond the sample's values
-        age = self._stamp_age_s(msg.header.stamp)
+        age = 0.0 if self.lockstep else self._stamp_age_s(msg.header.stamp)
         if age > self.cfg.fail_safe.response_timeout_s:
             envelope = f"header stamp {age:.2f} s old (stale)"
         elif msg.train_id != self.params["train_id"]:
@@ -276,21 +321,24 @@ class SafetyNode(Node):
         d = self.decider
         request = d.response(
             sample,
-            time.monotonic(),
+            self._now(sample.t_s),
             status=int(msg.status),
             detail=msg.status_detail,
             problem=sample.problem() or envelope,
         )
+        evaluated = False
         if d.response_problem:
             self.faults.report(
                 self.params["response_topic"], msg.train_id or "?", d.response_problem
             )
         elif d.last_model_time == sample.t_s:  # trusted and evaluated
             self._yield_to_simulator()
-            self._publish_indices(msg)
+            evaluated = True
         if request is not None:
             self._start_lookahead(request)
         self._decide()
+        if evaluated:  # after the decision: they name the advisory in force
+            self._publish_indices(msg)
 
     def _stamp_age_s(self, stamp) -> float:
         """Age of a header stamp against this node's clock (one machine, or synchronised
@@ -314,7 +362,7 @@ class SafetyNode(Node):
         with self.lock:
             sid = msg.station_id
             if is_end_marker(msg):
-                self.decider.ground(sid, False, True, time.monotonic())
+                self.decider.ground(sid, False, True, self._now())
                 return
             offer = self.records.add(
                 sid,
@@ -331,7 +379,8 @@ class SafetyNode(Node):
             if offer.accepted and sid not in self.epoch_s:
                 t0 = msg.first_sample_time.sec + 1e-9 * msg.first_sample_time.nanosec
                 self.epoch_s[sid] = t0 - int(msg.first_sample_index) / self.records.fs
-            self.decider.ground(sid, offer.accepted, bool(msg.end_of_stream), time.monotonic())
+            newest = (int(msg.first_sample_index) + len(msg.accel_y)) / self.records.fs
+            self.decider.ground(sid, offer.accepted, bool(msg.end_of_stream), self._now(newest))
             self._yield_to_simulator()
 
     def _on_alert(self, msg: EarthquakeAlert) -> None:
@@ -361,7 +410,7 @@ class SafetyNode(Node):
                 pga,
                 float(msg.jma_intensity),
                 arrival,
-                time.monotonic(),
+                self._now(),
             )
             self.decider.alert(a)
             self.get_logger().info(
@@ -377,7 +426,7 @@ class SafetyNode(Node):
                 self.params["train_id"],
                 msg.chainage_m,
                 msg.speed_mps,
-                self._stamp_age_s(msg.header.stamp),
+                0.0 if self.lockstep else self._stamp_age_s(msg.header.stamp),
                 max_speed_mps=self.max_speed_mps,
                 max_age_s=self.cfg.fail_safe.response_timeout_s,
             )
@@ -394,7 +443,8 @@ class SafetyNode(Node):
                         f"chainage jumped {jump:+.1f} m against the speed "
                         f"({self.last_train.chainage_m:.1f} -> {msg.chainage_m:.1f} m)"
                     )
-            self.decider.train_state(problem, time.monotonic())
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            self.decider.train_state(problem, self._now(stamp))
             if problem:
                 self.faults.report(self.params["train_state_topic"], msg.train_id or "?", problem)
                 self.get_logger().warning(f"TrainState not trusted: {problem}")
@@ -411,7 +461,7 @@ class SafetyNode(Node):
 
     # -- decisions ----------------------------------------------------------------------------
     def _decide(self) -> None:
-        adv = self.decider.decide(time.monotonic())
+        adv = self.decider.decide(self._now())
         if adv is not None:
             self._publish(adv)
 
@@ -462,7 +512,7 @@ class SafetyNode(Node):
         try:
             with self.lock:  # a snapshot: the stream goes on while the search runs
                 records = copy.deepcopy(self.records)
-                started = time.monotonic()
+                started = self._now(request.t_s)
             wall = time.perf_counter()
             target, tried = self.lookahead.target_speed(
                 records, request.t_s, request.chainage_m, request.speed_mps
@@ -524,6 +574,7 @@ class SafetyNode(Node):
         m.model_time_s = float(resp.model_time_s)
         m.limit_set = self.params["limit_set"]
         m.valid = True
+        m.advisory_sequence = int(self.decider.policy.current.sequence)
         for s in self.decider.states:
             ix = SafetyIndex()
             ix.name, ix.unit = s.name, s.unit

@@ -32,6 +32,7 @@ from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, guarded
+from tstbi_ros.ros.lockstep import Progress
 from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters, positive
 
 PARAMS = [
@@ -58,6 +59,7 @@ PARAMS = [
     *STATION_INPUT,
     Param("train_state_max_age_s", 0.5, "a TrainState stamped longer ago is stale (s)", positive),
     Param("exit_at_end", False, "finish when every station has ended its stream"),
+    Param("lockstep", False, "lockstep replay: report progress, TrainState ages not checked"),
 ]
 
 RELIABLE_DEEP = QoSProfile(
@@ -106,19 +108,23 @@ class SimulatorNode(Node):
         self.ended: set[str] = set()
         self.n_stations = len(scenario.stations)
         self.static = self.consist.static_wheel_loads()
-        self.pub = self.create_publisher(TrainResponse, p["response_topic"], RELIABLE_DEEP)
-        self.create_subscription(
-            GroundMotion,
-            p["ground_motion_topic"],
-            guarded(self, p["ground_motion_topic"], self._on_block),
-            RELIABLE_DEEP,
+        self.progress = Progress(
+            self,
+            p["lockstep"],
+            (p["ground_motion_topic"], p["train_state_topic"]),
+            (p["response_topic"],),
+            lambda: self.engine.model_time_s,
         )
-        self.create_subscription(
-            TrainState,
-            p["train_state_topic"],
-            guarded(self, p["train_state_topic"], self._on_train),
-            100,
+        self.pub = self.progress.publisher(
+            self.create_publisher(TrainResponse, p["response_topic"], RELIABLE_DEEP)
         )
+        for cls, topic, callback, depth in (
+            (GroundMotion, p["ground_motion_topic"], self._on_block, RELIABLE_DEEP),
+            (TrainState, p["train_state_topic"], self._on_train, 100),
+        ):
+            self.create_subscription(
+                cls, topic, self.progress.counted(topic, guarded(self, topic, callback)), depth
+            )
         self.published = 0
         self.error: BaseException | None = None
         self.finished = threading.Event()
@@ -127,7 +133,9 @@ class SimulatorNode(Node):
             f"{len(self.consist.kinds)} cars, {modal.n_modes} modes, stations "
             f"{', '.join(s.station_id for s in scenario.stations)}; responses every "
             f"{every * p['dt_s'] * 1e3:g} ms of model time"
+            + ("; lockstep replay" if p["lockstep"] else "")
         )
+        self.progress.report()
 
     def _diagnostic_status(self) -> Status:
         """Health for /diagnostics: the model's status (OK, DEGRADED input, DIVERGED)."""
@@ -151,6 +159,8 @@ class SimulatorNode(Node):
     def _on_train(self, msg: TrainState) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
         age = now - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        if self.params["lockstep"]:  # stamped with model time; applied at the step's end
+            age = 0.0
         problem = train_state_problem(
             msg.train_id,
             self.params["train_id"],

@@ -1,7 +1,10 @@
 """``train`` node: emulates train control. Publishes ``TrainState`` (chainage, speed,
 acceleration) and applies ``SpeedAdvisory`` with realistic braking (see
 ``tstbi_ros.control.braking``), clocked by the model time of the ``TrainResponse`` stream;
-``open_loop:=true`` keeps the speed constant.
+``open_loop:=true`` keeps the speed constant. ``lockstep:=true`` (replays, see
+``tstbi_ros.ros.lockstep``): clocked by the safety node's ``SafetyIndices`` instead, each
+advisory applied at the model time of the first indices that name it, TrainState stamped with
+model time.
 
 Fail-safe: an advisory it cannot understand (unknown level, a REDUCE_SPEED target that is not
 a speed) is taken as STOP; so is the loss of the advisory's publisher - the safety node's
@@ -15,13 +18,14 @@ import math
 
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from tstbi_msgs.msg import SpeedAdvisory, TrainResponse, TrainState
+from tstbi_msgs.msg import SafetyIndices, SpeedAdvisory, TrainResponse, TrainState
 
 from tstbi_ros.control.braking import STOP, BrakingParams, TrainControl
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, guarded
+from tstbi_ros.ros.lockstep import Progress
 from tstbi_ros.ros.params import Param, declare_parameters, non_negative, positive
-from tstbi_ros.ros.qos import ADVISORY_QOS
+from tstbi_ros.ros.qos import ADVISORY_QOS, LOCKSTEP_ADVISORY_QOS
 
 PARAMS = [
     Param("train_id", "T1", "train id"),
@@ -35,6 +39,8 @@ PARAMS = [
     Param("advisory_topic", "/speed_advisory", "SpeedAdvisory topic"),
     Param("response_topic", "/train_response", "TrainResponse topic"),
     Param("train_state_topic", "/train_state", "TrainState topic"),
+    Param("indices_topic", "/safety_indices", "SafetyIndices topic (the clock in lockstep)"),
+    Param("lockstep", False, "lockstep replay: clocked by SafetyIndices, progress reported"),
 ]
 
 
@@ -54,23 +60,46 @@ class TrainNode(Node):
             p["start_m"],
             p["speed_kmh"] / 3.6,
         )
-        self.pub = self.create_publisher(TrainState, p["train_state_topic"], 100)
+        lockstep = p["lockstep"]
+        clock_topic = p["indices_topic"] if lockstep else p["response_topic"]
+        self.progress = Progress(
+            self,
+            lockstep,
+            (p["advisory_topic"], clock_topic),
+            (p["train_state_topic"],),
+            lambda: self.control.t,
+        )
+        self.pub = self.progress.publisher(
+            self.create_publisher(TrainState, p["train_state_topic"], 100)
+        )
         self.faults = InputFaults(self.get_logger())
         self.error: BaseException | None = None
         self.advisory_writers = 0
+        self._pending_advisories: list[tuple[int, int, float, str]] = []  # lockstep
+        self._clock_queue: list[tuple[float, int]] = []  # lockstep: (model time, advisory)
+        self._newest_advisory = 0
+        topic = p["advisory_topic"]
         self.create_subscription(
             SpeedAdvisory,
-            p["advisory_topic"],
-            guarded(self, p["advisory_topic"], self._on_advisory),
-            ADVISORY_QOS,
+            topic,
+            self.progress.counted(topic, guarded(self, topic, self._on_advisory)),
+            LOCKSTEP_ADVISORY_QOS if lockstep else ADVISORY_QOS,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness),
         )
-        self.create_subscription(
-            TrainResponse,
-            p["response_topic"],
-            guarded(self, p["response_topic"], self._on_response),
-            1000,
-        )
+        if lockstep:
+            self.create_subscription(
+                SafetyIndices,
+                clock_topic,
+                self.progress.counted(clock_topic, guarded(self, clock_topic, self._on_indices)),
+                1000,
+            )
+        else:
+            self.create_subscription(
+                TrainResponse,
+                clock_topic,
+                guarded(self, clock_topic, self._on_response),
+                1000,
+            )
         self._next_state_t = 0.0
         self.fail_safe_reason = ""
         self.diagnostics = NodeDiagnostics(self, "train", self._diagnostic_status)
@@ -82,7 +111,9 @@ class TrainNode(Node):
                 else f"braking {p['service_brake_mps2']:g} / {p['emergency_brake_mps2']:g} m/s^2 "
                 f"after {p['brake_delay_s']:g} s"
             )
+            + ("; lockstep replay" if lockstep else "")
         )
+        self.progress.report()
 
     def _on_liveliness(self, info) -> None:
         self.advisory_writers = info.alive_count
@@ -137,19 +168,40 @@ class TrainNode(Node):
             self.faults.report(self.params["advisory_topic"], msg.train_id or "?", problem)
             self.fail_safe(f"advisory #{msg.sequence} not understood ({problem})")
             return
+        if self.params["lockstep"]:  # applied at the model time of the indices that name it
+            self._newest_advisory = max(self._newest_advisory, int(msg.sequence))
+            self._pending_advisories.append((int(msg.sequence), level, target, msg.reason))
+            self._run_clock()
+            return
+        self._apply(int(msg.sequence), level, target, msg.reason)
+
+    def _apply(self, sequence: int, level: int, target: float, reason: str) -> None:
         self.control.advise(self.control.t, level, target)
-        target = (
-            ""
-            if math.isnan(msg.target_speed_mps)
-            else (f" to {msg.target_speed_mps * 3.6:.0f} km/h")
-        )
+        text = "" if math.isnan(target) else f" to {target * 3.6:.0f} km/h"
         self.get_logger().info(
             f"model t {self.control.t:.2f} s, {self.control.v * 3.6:.1f} km/h: advisory "
-            f"#{msg.sequence} level {msg.level}{target}: {msg.reason}"
+            f"#{sequence} level {level}{text}: {reason}"
         )
 
+    def _on_indices(self, msg: SafetyIndices) -> None:
+        self._clock_queue.append((float(msg.model_time_s), int(msg.advisory_sequence)))
+        self._run_clock()
+
+    def _run_clock(self) -> None:
+        """Lockstep: advance through the queued indices whose advisory has arrived; at each,
+        the advisories up to the one it names are applied at its model time."""
+        while self._clock_queue and self._clock_queue[0][1] <= self._newest_advisory:
+            t, sequence = self._clock_queue.pop(0)
+            self._advance(t)
+            due = [a for a in self._pending_advisories if a[0] <= sequence]
+            self._pending_advisories = [a for a in self._pending_advisories if a[0] > sequence]
+            for a in sorted(due):
+                self._apply(*a)
+
     def _on_response(self, msg: TrainResponse) -> None:
-        t = float(msg.model_time_s)
+        self._advance(float(msg.model_time_s))
+
+    def _advance(self, t: float) -> None:
         if not math.isfinite(t) or t <= self.control.t:
             return
         self.control.advance(t)
@@ -160,7 +212,11 @@ class TrainNode(Node):
     def _publish(self, t: float) -> None:
         c = self.control
         m = TrainState()
-        m.header.stamp = self.get_clock().now().to_msg()
+        if self.params["lockstep"]:  # the replay's clock is the model's
+            m.header.stamp.sec = int(t)
+            m.header.stamp.nanosec = min(round((t - int(t)) * 1e9), 999_999_999)
+        else:
+            m.header.stamp = self.get_clock().now().to_msg()
         m.header.frame_id = "line"
         m.train_id = self.params["train_id"]
         m.chainage_m = float(c.x)
