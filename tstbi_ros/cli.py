@@ -351,6 +351,62 @@ def _cmd_report(ns: argparse.Namespace, extra: list[str]) -> int:
     return EXIT_OK
 
 
+def _cmd_replay(ns: argparse.Namespace, extra: list[str]) -> int:
+    from tstbi_ros.datafiles import DataFileError
+    from tstbi_ros.replay.check import parse_overrides, replay
+    from tstbi_ros.replay.run_spec import ReplayError
+
+    bag = Path(ns.bag)
+    if not bag.is_dir():
+        print(f"error: {bag}: no such bag folder", file=sys.stderr)
+        return EXIT_DATA
+    log = (lambda text: print(text, file=sys.stderr)) if ns.json else print
+    try:
+        code, summary = replay(
+            bag,
+            bless=ns.bless,
+            tolerance=ns.tolerance,
+            overrides=parse_overrides(ns.param or []),
+            keep=ns.keep,
+            out=log,
+        )
+    except (ReplayError, DataFileError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_DATA
+    if ns.json:
+        print(jsonout.dumps(summary))
+    return code
+
+
+def _cmd_bags(ns: argparse.Namespace, extra: list[str]) -> int:
+    from tstbi_ros.datafiles import DataFileError
+    from tstbi_ros.replay.run_spec import ReplayError
+    from tstbi_ros.replay.suite import load_suite, make_bag
+
+    suite_file = Path(ns.suite)
+    try:
+        suite = load_suite(suite_file)
+    except DataFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_DATA
+    if ns.bags_command == "list":
+        for b in suite:
+            print(f"{b.name:<22} {b.shows}")
+        return EXIT_OK
+    known = {b.name: b for b in suite}
+    unknown = [n for n in ns.names if n not in known]
+    if unknown:
+        print(f"error: {suite_file}: no bag {', '.join(unknown)}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        for name in ns.names or list(known):
+            make_bag(known[name], suite_file.parent)
+    except (ReplayError, DataFileError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_DATA
+    return EXIT_OK
+
+
 def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
     from tstbi_ros.pipeline import run_pipeline
 
@@ -548,6 +604,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag", type=Path)
     p.add_argument("-o", "--output", type=Path, required=True, help="folder to write into")
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser(
+        "replay",
+        help="run a regression bag's inputs through the nodes in lockstep and compare "
+        "(--check) or rewrite (--bless) its outputs",
+    )
+    p.add_argument("bag", type=Path)
+    mode = p.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--check", action="store_true", help="compare with the recorded outputs")
+    mode.add_argument("--bless", action="store_true", help="rewrite the bag's outputs")
+    p.add_argument("--tolerance", type=Path, help="tolerance TOML (default: the packaged one)")
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NODE.KEY=VALUE",
+        help="override a node parameter of the bag's run (simulator, safety, train)",
+    )
+    p.add_argument("--keep", type=Path, help="keep the replay's outputs and log in this folder")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p.set_defaults(func=_cmd_replay)
+
+    p = sub.add_parser("bags", help="the regression suite of bags/suite.toml")
+    bags_sub = p.add_subparsers(dest="bags_command", required=True)
+    q = bags_sub.add_parser("list", help="the suite's bags and what each shows")
+    q.add_argument("--suite", default="bags/suite.toml")
+    q = bags_sub.add_parser("make", help="make (or remake) bags: inputs, then a blessed replay")
+    q.add_argument("names", nargs="*", help="bags to make (default: all)")
+    q.add_argument("--suite", default="bags/suite.toml")
+    p.set_defaults(func=_cmd_bags)
 
     p = sub.add_parser("gm", help="ground-motion records: info, plot")
     gm_sub = p.add_subparsers(dest="gm_command", required=True)

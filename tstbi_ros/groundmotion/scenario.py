@@ -48,6 +48,7 @@ source = { kind = "synthetic", site_class = "III", dbga_g = 0.3, seed = 4 }
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -403,12 +404,43 @@ class StationLayout:
     wave_delays_s: tuple[float, ...] | None
 
 
+def layout_toml(layout: StationLayout) -> str:
+    """A layout file: the stations of a recorded run as its receivers need them (a bag made
+    for replay carries this, so that no record file is needed to replay it)."""
+    lines = ["[layout]", f"sample_rate_hz = {layout.sample_rate_hz!r}"]
+    if layout.wave_delays_s is not None:
+        lines.append(f"wave_delays_s = [{', '.join(repr(d) for d in layout.wave_delays_s)}]")
+    for s in layout.stations:
+        lines += ["[[station]]", f'id = "{s.station_id}"', f"chainage_m = {s.chainage_m!r}"]
+    return "\n".join(lines) + "\n"
+
+
+def _layout_from_doc(doc: dict, where: str) -> StationLayout:
+    t = doc["layout"]
+    try:
+        fs = float(t["sample_rate_hz"])
+        delays = t.get("wave_delays_s")
+        sites = tuple(StationSite(str(s["id"]), float(s["chainage_m"])) for s in doc["station"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GroundMotionError(f"{where}: layout file: {type(exc).__name__}: {exc}") from None
+    if not (math.isfinite(fs) and fs > 0):
+        raise GroundMotionError(f"{where}: [layout] sample_rate_hz = {fs} Hz is not > 0")
+    if delays is not None and len(delays) != len(sites):
+        raise GroundMotionError(
+            f"{where}: [layout] wave_delays_s has {len(delays)} values for {len(sites)} stations"
+        )
+    return StationLayout(sites, fs, None if delays is None else tuple(float(d) for d in delays))
+
+
 def load_layout(path: Path | str | None = None) -> StationLayout:
-    """The station layout of a scenario file (replay or live) or of the embedded default."""
+    """The station layout of a scenario file (replay or live), of a layout file
+    (:func:`layout_toml`) or of the embedded default."""
     from tstbi_ros.groundmotion.live import build_live_source, is_live
 
     if path is not None:
         doc = load_toml(Path(path))
+        if "layout" in doc:
+            return _layout_from_doc(doc, str(path))
         if is_live(doc):
             live = build_live_source(doc, str(path), Path(path).parent)
             sites = tuple(StationSite(s.station_id, s.chainage_m) for s in live.stations)

@@ -20,13 +20,20 @@ def _toml_value(v) -> str:
 
 
 def write_scenario(
-    out: Path, record: str | None, pga_g: float | None, base: str = "ground_motion"
+    out: Path,
+    record: str | None,
+    pga_g: float | None,
+    base: str = "ground_motion",
+    *,
+    source: dict | None = None,
+    spatial: dict | None = None,
 ) -> Path:
     """A packaged ground-motion scenario (``data/scenarios/<base>.toml``, default: the
     default scenario) with its source replaced by ``record`` (a file, or ``@name`` for an
-    embedded record) and scaled to ``pga_g``; written to ``out``."""
+    embedded record) and scaled to ``pga_g``, or replaced whole by ``source`` (a [source]
+    table), its [spatial] table by ``spatial``; written to ``out``."""
     doc = load_packaged(f"scenarios/{base}.toml")
-    src = dict(doc["source"])
+    src = dict(source) if source is not None else dict(doc["source"])
     if record:
         src.pop("record", None)
         src.pop("files", None)
@@ -39,7 +46,7 @@ def write_scenario(
         src["scale_pga_g"] = pga_g
     lines = []
     for table in ("stream", "source", "spatial"):
-        t = src if table == "source" else doc[table]
+        t = {"source": src, "spatial": spatial or doc["spatial"]}.get(table, doc[table])
         lines.append(f"[{table}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in t.items()]
     for st in doc["station"]:

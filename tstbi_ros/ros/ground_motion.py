@@ -81,6 +81,37 @@ def _stamp(msg_time, t_s: float) -> None:
     msg_time.nanosec = min(round((t_s - sec) * 1e9), 999_999_999)
 
 
+def fill_block_message(msg: GroundMotion, block, epoch_s: float, sample_rate_hz: float) -> None:
+    """``msg`` carries ``block`` (``groundmotion.stream.Block``) of a stream whose sample 0 is
+    at ``epoch_s`` on the record clock (the header stamp is the caller's)."""
+    msg.header.frame_id = "line"
+    msg.sample_rate_hz = sample_rate_hz
+    msg.station_id = block.station_id
+    msg.chainage_m = float(block.chainage_m)
+    msg.first_sample_index = block.first_sample_index
+    _stamp(msg.first_sample_time, epoch_s + block.first_sample_index / sample_rate_hz)
+    msg.accel_x = block.x
+    msg.accel_y = block.y
+    msg.accel_z = block.z
+    msg.quality = block.quality
+    msg.quality_detail = block.quality_detail
+    msg.end_of_stream = block.end_of_stream
+
+
+def alert_message(block, alert, epoch_s: float, sample_rate_hz: float) -> EarthquakeAlert:
+    """The EarthquakeAlert for ``alert`` (``groundmotion.alerts.Alert``) fired in ``block``
+    (the header stamp is the caller's)."""
+    msg = EarthquakeAlert()
+    msg.header.frame_id = "line"
+    msg.station_id = block.station_id
+    msg.chainage_m = block.chainage_m
+    msg.trigger = alert.trigger
+    msg.pga_mps2 = float(alert.pga_mps2)
+    msg.jma_intensity = float(alert.jma_intensity)
+    _stamp(msg.trigger_time, epoch_s + alert.sample_index / sample_rate_hz)
+    return msg
+
+
 class GroundMotionNode(StreamWorker, Node):
     """Publishes the scenario once; ``finished`` is set at the end of the stream."""
 
@@ -187,15 +218,8 @@ class GroundMotionNode(StreamWorker, Node):
             else:
                 self.get_logger().info(f"station {block.station_id}: vertical channel alive")
         for alert in alerts:
-            msg = EarthquakeAlert()
+            msg = alert_message(block, alert, epoch, self.fs)
             msg.header.stamp = self.get_clock().now().to_msg()
-            msg.header.frame_id = "line"
-            msg.station_id = block.station_id
-            msg.chainage_m = block.chainage_m
-            msg.trigger = alert.trigger
-            msg.pga_mps2 = float(alert.pga_mps2)
-            msg.jma_intensity = float(alert.jma_intensity)
-            _stamp(msg.trigger_time, epoch + alert.sample_index / self.fs)
             self.alert_pub.publish(msg)
             self.alerts_sent += 1
             self.get_logger().warning(
@@ -205,17 +229,8 @@ class GroundMotionNode(StreamWorker, Node):
             )
 
     def _publish_block(self, msg: GroundMotion, block, epoch: float) -> None:
+        fill_block_message(msg, block, epoch, self.fs)
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.station_id = block.station_id
-        msg.chainage_m = float(block.chainage_m)
-        msg.first_sample_index = block.first_sample_index
-        _stamp(msg.first_sample_time, epoch + block.first_sample_index / self.fs)
-        msg.accel_x = block.x
-        msg.accel_y = block.y
-        msg.accel_z = block.z
-        msg.quality = block.quality
-        msg.quality_detail = block.quality_detail
-        msg.end_of_stream = block.end_of_stream
         self.pub.publish(msg)
         self.published += 1
         if self.params["alerts"] and block.x.size:
