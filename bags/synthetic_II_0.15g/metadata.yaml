@@ -1,0 +1,162 @@
+rosbag2_bagfile_information:
+  version: 9
+  storage_identifier: mcap
+  duration:
+    nanoseconds: 4990000000
+  starting_time:
+    nanoseconds_since_epoch: 1767225600010000000
+  message_count: 1406
+  topics_with_message_count:
+  - topic_metadata:
+      name: /ground_motion
+      type: tstbi_msgs/msg/GroundMotion
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_610bc395d2073cdf2ce2d3a196a0bd851d9ee5450e985192219861c2250c7358
+    message_count: 300
+  - topic_metadata:
+      name: /earthquake_alert
+      type: tstbi_msgs/msg/EarthquakeAlert
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 50
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_d5f6c716fb158ca8022743757bc623dc34907bdec79dd3f703ea0aec7f9b1f82
+    message_count: 6
+  - topic_metadata:
+      name: /train_response
+      type: tstbi_msgs/msg/TrainResponse
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 100000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_20034b7e189502dcca755273d3828a7341469b15e72541d83ac92c5f7b41b9f1
+    message_count: 499
+  - topic_metadata:
+      name: /safety_indices
+      type: tstbi_msgs/msg/SafetyIndices
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 100000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_8b009eae1a6ba926f9c47d2402fd9c50a19eb373561d5b6b6bdd9067787af6ef
+    message_count: 499
+  - topic_metadata:
+      name: /speed_advisory
+      type: tstbi_msgs/msg/SpeedAdvisory
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1000
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_4dfb61a47f58834ebafcd9f82fdb5a13b1e2ba642455c22818aa0c83726b7e7d
+    message_count: 2
+  - topic_metadata:
+      name: /train_state
+      type: tstbi_msgs/msg/TrainState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 100000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_128900b3575ec8b12fd5beb696e14481540e453b1d8da138b32dc73a6c303154
+    message_count: 100
+  compression_format: ''
+  compression_mode: ''
+  relative_file_paths:
+  - synthetic_II_0.15g.new_0.mcap
+  files:
+  - path: synthetic_II_0.15g.new_0.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1767225600010000000
+    duration:
+      nanoseconds: 4990000000
+    message_count: 1406
+  custom_data:
+    tstbi.run: '{"layout": "[layout]\nsample_rate_hz = 200.0\nwave_delays_s = [0.0,
+      0.08533333333333333, 0.16]\n[[station]]\nid = \"GM00\"\nchainage_m = 0.0\n[[station]]\nid
+      = \"GM08\"\nchainage_m = 256.0\n[[station]]\nid = \"GM15\"\nchainage_m = 480.0\n",
+      "made_by": "tstbi bags make synthetic_II_0.15g", "parameters": {"safety": {"cars":
+      ["motor", "trailer"], "start_m": -5.0}, "simulator": {"cars": ["motor", "trailer"],
+      "publish_rate_hz": 100.0, "speed_kmh": 300.0, "start_m": -5.0}, "train": {"speed_kmh":
+      300.0, "start_m": -5.0}}, "shows": "a synthetic non-stationary motion, site
+      class II, design acceleration 0.15 g", "version": 1}'
+  ros_distro: jazzy
