@@ -83,6 +83,26 @@ def pipeline_config(
     )
 
 
+def attach_run(bag: Path, config: LaunchConfig, scenario: Path, made_by: str) -> None:
+    """Write the run into the bag (``custom_data`` ``tstbi.run``: the station layout and the
+    simulator, safety and train parameters), so that ``tstbi replay BAG --bless`` can turn
+    the recorded earthquake into a regression bag."""
+    from tstbi_ros.bag.metadata import read_metadata
+    from tstbi_ros.groundmotion.scenario import layout_toml, load_layout
+    from tstbi_ros.replay.run_spec import NODES, RUN_KEY, RunSpec
+
+    params = {}
+    for spec in config.nodes:
+        if spec.kind in NODES:
+            params[spec.kind] = {
+                k: v for k, v in spec.parameters.items() if k not in ("scenario", "exit_at_end")
+            }
+    run = RunSpec(layout_toml(load_layout(scenario)), params, made_by=made_by)
+    meta = read_metadata(bag)
+    meta.custom_data[RUN_KEY] = run.to_json()
+    meta.write(bag)
+
+
 def advisory_timeline(bag: Path) -> list[dict]:
     """The advisories recorded in ``bag``, with the model time each was decided at."""
     from rosbags.highlevel import AnyReader
@@ -174,24 +194,25 @@ def run_pipeline(
     if crossing.approach_length_m:  # every node needs this basis: built once, before them
         print(f"[pipeline] modal basis with {crossing.approach_length_m:.0f} m of approach")
         default_modal(None, None, crossing.approach_length_m)
-    launcher = Launcher(
-        pipeline_config(
-            out,
-            scenario,
-            speed_kmh,
-            open_loop,
-            seconds,
-            safety_params,
-            crossing.start_m,
-            crossing.approach_length_m,
-        )
+    config = pipeline_config(
+        out,
+        scenario,
+        speed_kmh,
+        open_loop,
+        seconds,
+        safety_params,
+        crossing.start_m,
+        crossing.approach_length_m,
     )
+    launcher = Launcher(config)
     code = launcher.run()
     failure = launcher.failure
     bag = out / "bag"
     if not bag.exists():
         print("[pipeline] no bag was written")
         return code or 1
+    if (bag / "metadata.yaml").is_file():
+        attach_run(bag, config, scenario, f"tstbi pipeline ({scenario_name}: {what})")
     timeline = advisory_timeline(bag)
     summary = peak_indices(bag)
     summary.update(

@@ -61,6 +61,13 @@ def test_el_centro_reduces_speed_or_stops(tmp_path):
     safety_diag = [st for st in diags if st.name.startswith("safety: ")]
     keys = {kv.key for kv in safety_diag[-1].values}
     assert {"advisory", "reason", "lookahead", "bad_messages"} <= keys
+    # the recorded earthquake becomes a regression bag: its run is in the bag, a lockstep
+    # replay takes its outputs (--bless), and a second replay gives them again (--check)
+    r = tstbi("replay", str(out / "bag"), "--bless", timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    r = tstbi("replay", str(out / "bag"), "--check", timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "the replay agrees with the record" in r.stdout
 
 
 def test_weak_knet_record_never_above_caution(tmp_path):

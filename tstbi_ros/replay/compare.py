@@ -150,8 +150,10 @@ def _exact(d: TopicDiff, t: float, name: str, a, b) -> None:
 
 
 def _by_time(d: TopicDiff, rec: list, rep: list) -> list[tuple[float, object, object]]:
-    ra = {float(m.model_time_s): m for m in rec}
-    rb = {float(m.model_time_s): m for m in rep}
+    """Messages paired by model time (to the microsecond: a time summed step by step may
+    differ in its last bit)."""
+    ra = {round(float(m.model_time_s), 6): m for m in rec}
+    rb = {round(float(m.model_time_s), 6): m for m in rep}
     for t in sorted(set(ra) ^ set(rb)):
         which = "recorded" if t in ra else "replayed"
         d.diverged(t, "model_time_s", t if t in ra else None, t if t in rb else None, math.inf)

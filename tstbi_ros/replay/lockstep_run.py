@@ -66,8 +66,14 @@ def run_lockstep(bag: Path, run: RunSpec, work: Path) -> Path:
     with log.open("w") as out:
         launcher = Launcher(lockstep_config(bag, run, work), out=out)
         code = launcher.run()
+    from tstbi_ros.bag.metadata import read_metadata
+    from tstbi_ros.ros.player import COMPLETE_KEY
+
     outputs = work / "outputs"
-    if code != 0 or not (outputs / "metadata.yaml").is_file():
+    complete = (outputs / "metadata.yaml").is_file() and COMPLETE_KEY in (
+        read_metadata(outputs).custom_data
+    )
+    if code != 0 or not complete:
         tail = "\n".join(log.read_text().splitlines()[-25:])
         raise ReplayError(
             f"the lockstep replay of {bag} did not complete (launch exit {code}"

@@ -21,6 +21,13 @@ nodes, and the player):
 
 Only callbacks that take a counted message do work, so "every published message taken"
 means nothing is left to happen: the step is over.
+
+A message can sit in a subscription's queue without the executor waking for it until the next
+one arrives (seen with rmw_fastrtps: the player kept a node's previous report while the node,
+idle, had published a newer one; a live stream never notices, since another message always
+follows). In lockstep nothing follows until that message is taken, so each node polls its
+subscriptions every :data:`POLL_PERIOD_S` and takes what is queued, and repeats its latest
+report every :data:`REPORT_PERIOD_S`; the player takes the reports itself while it waits.
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ from collections.abc import Callable, Iterable
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+POLL_PERIOD_S = 0.02
+REPORT_PERIOD_S = 0.2
 PROGRESS_TOPIC = "/replay/progress"
 SAFETY_GROUND_TOPIC = "/replay/ground_motion"  # the player's blocks for the safety node
 # only a node's newest report matters; transient-local: a player that joins late gets it
@@ -62,11 +71,34 @@ class Progress:
         self.published = {t: 0 for t in outputs}
         self.model_time = model_time
         self.pub = None
+        self._watched: list[tuple[object, Callable]] = []
+        self._polls = 0
         if enabled:
             from tstbi_msgs.msg import ReplayProgress
 
             self._msg = ReplayProgress
             self.pub = node.create_publisher(ReplayProgress, PROGRESS_TOPIC, PROGRESS_QOS)
+            node.create_timer(POLL_PERIOD_S, self._poll)
+
+    def subscription(self, msg_type, topic: str, callback: Callable, qos, **kwargs):
+        """``node.create_subscription`` with ``callback`` counted (and polled in lockstep)."""
+        run = self.counted(topic, callback)
+        sub = self.node.create_subscription(msg_type, topic, run, qos, **kwargs)
+        if self.enabled:
+            self._watched.append((sub, run))
+        return sub
+
+    def _poll(self) -> None:
+        self._polls += 1
+        if self._polls % round(REPORT_PERIOD_S / POLL_PERIOD_S) == 0:
+            self.report()  # (the same counts again: harmless, and never lost for good)
+        for sub, run in self._watched:
+            for _ in range(1000):  # (bounded: the executor's own turn comes soon)
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                run(got[0])
 
     def counted(self, topic: str, callback: Callable) -> Callable:
         if not self.enabled:

@@ -66,6 +66,9 @@ def install_stop_handlers() -> None:
     _STOP.clear()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: _STOP.set())
+    import faulthandler
+
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: the stacks
 
 
 def spin_nodes(nodes: list, executor, required: list | None = None) -> int:

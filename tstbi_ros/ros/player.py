@@ -92,6 +92,7 @@ PARAMS = [
 ]
 
 GROUND_MOTION_TYPE = "tstbi_msgs/msg/GroundMotion"
+COMPLETE_KEY = "tstbi.lockstep.played"  # in the collected bag: every input was played
 
 
 class LockstepError(RuntimeError):
@@ -154,10 +155,11 @@ class PlayerNode(StreamWorker, Node):
             self.own_published[p["safety_ground_topic"]] = 0
         self.reports: dict[str, tuple[dict[str, int], dict[str, int]]] = {}
         self.progress_changed = threading.Condition()
-        self.create_subscription(
+        self.progress_sub = self.create_subscription(
             ReplayProgress, ls.PROGRESS_TOPIC, self._on_progress, ls.PROGRESS_QOS
         )
         self.collected: dict[str, int] = {}
+        self.collectors: list[tuple[object, object]] = []
         self.collect_writer = None
         if p["collect_topics"]:
             if not p["collect_bag"]:
@@ -181,17 +183,19 @@ class PlayerNode(StreamWorker, Node):
                     topic, message_definition(type_name), [rqos.to_dict(profile)]
                 )
                 self.collected[topic] = 0
-                self.create_subscription(
-                    message_class(type_name), topic, self._collector(topic), profile, raw=True
+                callback = self._collector(topic)
+                sub = self.create_subscription(
+                    message_class(type_name), topic, callback, profile, raw=True
                 )
+                self.collectors.append((sub, callback))
 
     def _collector(self, topic: str):
         def on_message(data: bytes, info) -> None:
             received = info.get("received_timestamp") if isinstance(info, dict) else None
             log_time = int(received) if received else time.time_ns()
             assert self.collect_writer is not None
-            self.collect_writer.write(topic, bytes(data), log_time)
-            with self.progress_changed:
+            with self.progress_changed:  # (the executor and the waiting thread both take)
+                self.collect_writer.write(topic, bytes(data), log_time)
                 self.collected[topic] += 1
                 self.progress_changed.notify_all()
 
@@ -204,6 +208,20 @@ class PlayerNode(StreamWorker, Node):
             self.reports[msg.node] = (taken, published)
             self.progress_changed.notify_all()
 
+    def _take_reports(self) -> None:
+        """The reports queued on the progress subscription, taken here and now (the executor
+        may not wake for the last one, see tstbi_ros.ros.lockstep)."""
+        for sub, callback in [(self.progress_sub, None), *self.collectors]:
+            for _ in range(1000):
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                if callback is None:
+                    self._on_progress(got[0])
+                else:
+                    callback(got[0], got[1])
+
     def _totals(self) -> dict[str, int]:
         total = dict(self.own_published)
         for _, published in self.reports.values():
@@ -213,13 +231,22 @@ class PlayerNode(StreamWorker, Node):
 
     def _wait_until(self, ready, what: str) -> None:
         """Wait (in 50 ms slices, a stop request honoured) until ``ready()`` gives (True, _)."""
-        deadline = time.monotonic() + self.params["step_timeout_s"]
+        start = time.monotonic()
+        deadline = start + self.params["step_timeout_s"]
+        said = start
         with self.progress_changed:
             while True:
                 ok, pending = ready()
                 if ok or self._stop.is_set():
                     return
-                if time.monotonic() > deadline:
+                now = time.monotonic()
+                if now - said > 10.0:
+                    said = now
+                    self.get_logger().warning(
+                        f"lockstep: waiting {now - start:.0f} s for {what}: {pending}"
+                    )
+                self._take_reports()
+                if now > deadline:
                     raise LockstepError(
                         f"lockstep: {what} not reached in {self.params['step_timeout_s']:g} s "
                         f"({pending})"
@@ -272,7 +299,10 @@ class PlayerNode(StreamWorker, Node):
             self.published += 1
         self._wait_until(self._collected_all, "every output collected")
         if self.collect_writer is not None:
-            self.collect_writer.close()
+            with self.progress_changed:
+                if not self._stop.is_set():  # (a replay stopped early is not complete)
+                    self.collect_writer.custom_data[COMPLETE_KEY] = str(self.published)
+                self.collect_writer.close()
         total = self._totals()
         self.get_logger().info(
             f"lockstep: played {self.published} messages from {self.reader.path}; collected "
@@ -350,7 +380,8 @@ class PlayerNode(StreamWorker, Node):
         self.stop_stream()
         writer = getattr(self, "collect_writer", None)
         if writer is not None and not writer.closed:
-            writer.close()  # a replay stopped early keeps what it collected
+            with self.progress_changed:
+                writer.close()  # a replay stopped early keeps what it collected
         super().destroy_node()
 
 

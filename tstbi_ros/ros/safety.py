@@ -226,9 +226,7 @@ class SafetyNode(Node):
             self.create_publisher(SafetyIndices, p["indices_topic"], DEEP)
         )
         for cls, topic, callback, qos in inputs:
-            self.create_subscription(
-                cls, topic, self.progress.counted(topic, guarded(self, topic, callback)), qos
-            )
+            self.progress.subscription(cls, topic, guarded(self, topic, callback), qos)
         self.create_service(GetAdvisory, "~/get_advisory", self._srv_get)
         self.create_service(AcknowledgeStop, "~/acknowledge_stop", self._srv_ack)
         if not self.lockstep:  # (in lockstep every decision follows a counted input)

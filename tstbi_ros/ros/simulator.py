@@ -122,9 +122,7 @@ class SimulatorNode(Node):
             (GroundMotion, p["ground_motion_topic"], self._on_block, RELIABLE_DEEP),
             (TrainState, p["train_state_topic"], self._on_train, 100),
         ):
-            self.create_subscription(
-                cls, topic, self.progress.counted(topic, guarded(self, topic, callback)), depth
-            )
+            self.progress.subscription(cls, topic, guarded(self, topic, callback), depth)
         self.published = 0
         self.error: BaseException | None = None
         self.finished = threading.Event()

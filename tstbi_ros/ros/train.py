@@ -79,19 +79,16 @@ class TrainNode(Node):
         self._clock_queue: list[tuple[float, int]] = []  # lockstep: (model time, advisory)
         self._newest_advisory = 0
         topic = p["advisory_topic"]
-        self.create_subscription(
+        self.progress.subscription(
             SpeedAdvisory,
             topic,
-            self.progress.counted(topic, guarded(self, topic, self._on_advisory)),
+            guarded(self, topic, self._on_advisory),
             LOCKSTEP_ADVISORY_QOS if lockstep else ADVISORY_QOS,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness),
         )
         if lockstep:
-            self.create_subscription(
-                SafetyIndices,
-                clock_topic,
-                self.progress.counted(clock_topic, guarded(self, clock_topic, self._on_indices)),
-                1000,
+            self.progress.subscription(
+                SafetyIndices, clock_topic, guarded(self, clock_topic, self._on_indices), 1000
             )
         else:
             self.create_subscription(
