@@ -133,12 +133,11 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     from tstbi_ros.model.irregularity import sample_irregularity
     from tstbi_ros.model.kernels import (
         irregularity_at,
-        modal_accelerations,
         vehicle_accelerations,
         zhai_predict,
     )
     from tstbi_ros.model.simulation import WS, Simulation, TrainPath
-    from tstbi_ros.model.stepper import _wheel_kinematics
+    from tstbi_ros.model.stepper import _packed_modal_accelerations, _wheel_kinematics
     from tstbi_ros.model.train import build_consist
 
     modal = default_modal()
@@ -154,7 +153,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     ug = np.zeros(2 * s.n_supports)
     disp, vel = np.zeros((4, n_ws)), np.zeros((4, n_ws))
     on_bridge, off = np.zeros(n_ws, bool), np.zeros(n_ws, bool)
-    phi_w = np.zeros((4, n_ws, modal.n_modes))
+    phi_w = np.zeros((4, n_ws, sim._packed_shapes.shape[3]))
     irr_out = np.zeros((6, n_ws))
     ws_x = sim.X.ravel()[sim._ws_flat]
     ws_v = sim.V.ravel()[sim._ws_flat]
@@ -176,8 +175,19 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     pieces = {
         "structure": timed(
             lambda: (
-                modal_accelerations(
-                    phi_w, p, q, sim._participation, ug, sim.q, sim.qd, sim._c, sim._w2, qdd
+                _packed_modal_accelerations(
+                    phi_w,
+                    sim._mode_index,
+                    sim._n_sig,
+                    p,
+                    q,
+                    sim._participation,
+                    ug,
+                    sim.q,
+                    sim.qd,
+                    sim._c,
+                    sim._w2,
+                    qdd,
                 ),
                 zhai_predict(sim.q.copy(), sim.qd.copy(), sim.qdd, sim.qdd_prev, 2e-4, 0.5, 0.5),
             )
@@ -191,7 +201,9 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
                 s.line_x_m.size,
                 bridge_end,
                 s.n_supports,
-                sim._shapes,
+                sim._packed_shapes,
+                sim._mode_index,
+                sim._n_sig,
                 sim._infl,
                 sim.q,
                 sim.qd,

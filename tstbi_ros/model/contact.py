@@ -309,7 +309,7 @@ def wheelset_forces(
         denom = c_loc / dt + 0.5 * k_loc
         alpha = (c_loc / dt - 0.5 * k_loc) / denom
         beta = 0.5 / denom
-        loads = np.zeros(2)
+        p_l = p_r = 0.0  # (scalars: an array here was an allocation per wheelset and step)
         for side in range(2):
             sign = 1.0 if side == 0 else -1.0
             d0 = disp[2 * side, j] + irr[side, j] - (z + sign * b0 * phi)
@@ -331,8 +331,10 @@ def wheelset_forces(
                         break
             d_loc[i] = carried + beta * pn
             p[i] = pn
-            loads[side] = pn
-        p_l, p_r = loads[0], loads[1]
+            if side == 0:
+                p_l = pn
+            else:
+                p_r = pn
         y_track = 0.5 * (disp[1, j] + disp[3, j] + irr[2, j] + irr[3, j])
         vy_track = 0.5 * (vel[1, j] + vel[3, j] + irr[4, j] + irr[5, j])
         gauge = irr[2, j] - irr[3, j]

@@ -54,6 +54,7 @@ from tstbi_ros.model.stepper import (
     StepState,
     StepVehicles,
     advance_steps,
+    pack_rail_modes,
 )
 from tstbi_ros.model.train import Consist, wheelset_dof
 
@@ -192,6 +193,7 @@ class Simulation:
         self._c = 2 * modal.zeta * modal.omega
         n_line = s.line_x_m.size
         self._shapes = np.ascontiguousarray(modal.rail_shapes.reshape(4, n_line, 2, -1))
+        self._packed_shapes, self._mode_index, self._n_sig = pack_rail_modes(self._shapes)
         self._infl = np.ascontiguousarray(modal.rail_influence.reshape(4, n_line, 2, -1))
         self._phi_w = np.zeros((4, consist.n_wheelsets, n_modes))
         self._irr = np.zeros((6, consist.n_wheelsets))  # zl, zr, yl, yr, dyl/dt, dyr/dt
@@ -533,7 +535,9 @@ class Simulation:
                 s.line_x_m.size,
                 bridge_end,
                 s.n_supports,
-                self._shapes,
+                self._packed_shapes,
+                self._mode_index,
+                self._n_sig,
                 self._infl,
                 np.array([m.residual_z, m.residual_y]),
                 np.array([m.residual_z_subgrade, m.residual_y_subgrade]),

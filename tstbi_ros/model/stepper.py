@@ -21,7 +21,6 @@ from tstbi_ros.model.contact import wheelset_forces
 from tstbi_ros.model.kernels import (
     hermite_weights,
     irregularity_at,
-    modal_accelerations,
     track_peaks,
     vehicle_accelerations,
     zhai_predict,
@@ -29,6 +28,26 @@ from tstbi_ros.model.kernels import (
 from tstbi_ros.model.measurement import measure_step
 
 DIVERGED_LIMIT_M = 10.0  # a car DOF beyond this (m or rad) is unbounded growth
+# A mode takes part in a rail component (left/right, vertical/lateral) where its shape there
+# reaches this fraction of that component's largest: the vertical bending modes move the rails
+# laterally, and the lateral/torsional ones vertically, only by round-off (~1e-9 of the largest
+# shape) - 60 of the default bridge's 208 modes move the rails vertically, 148 laterally.
+MODE_SHAPE_FLOOR = 1.0e-6
+
+
+def pack_rail_modes(shapes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rail shapes (4, n_line, 2, n_modes) reduced, per component, to the modes that take
+    part in it (:data:`MODE_SHAPE_FLOOR`): packed shapes (4, n_line, 2, n_max), their mode
+    numbers (4, n_max) and how many per component (4,)."""
+    peak = np.abs(shapes).max(axis=(1, 2))  # (4, n_modes)
+    keep = [np.flatnonzero(peak[c] > MODE_SHAPE_FLOOR * peak[c].max()) for c in range(4)]
+    n_max = max(max(k.size for k in keep), 1)
+    packed = np.zeros((*shapes.shape[:3], n_max))
+    index = np.zeros((4, n_max), np.int64)
+    for c, k in enumerate(keep):
+        packed[c, :, :, : k.size] = shapes[c][:, :, k]
+        index[c, : k.size] = k
+    return packed, index, np.array([k.size for k in keep], np.int64)
 
 
 @nb.njit(cache=True, nogil=True, fastmath=True)
@@ -41,6 +60,8 @@ def _wheel_kinematics(
     bridge_end,
     n_supports,
     shapes,
+    mode_index,
+    n_sig,
     infl,
     q,
     qd,
@@ -53,10 +74,17 @@ def _wheel_kinematics(
     off,
 ):
     """Rail displacement/velocity under every wheel (left z, left y, right z, right y) from
-    the modes and the quasi-static support influence, and the wheels' modal rows phi_w.
+    the modes and the quasi-static support influence, and the wheels' modal rows phi_w
+    (packed: per component the modes ``mode_index[c, :n_sig[c]]`` that take part in it).
     Beyond the model the rail moves with the ground at its abutment."""
-    n_modes = q.size
     n_g = ug.size
+    n_max = shapes.shape[3]
+    qp = np.empty((4, n_max))  # q and qd packed per component: the loops below vectorise
+    qdp = np.empty((4, n_max))
+    for c in range(4):
+        for k in range(n_sig[c]):
+            qp[c, k] = q[mode_index[c, k]]
+            qdp[c, k] = qd[mode_index[c, k]]
     for j in range(axle_offsets.size):
         x = x_front + axle_offsets[j]
         on_bridge[j] = 0.0 <= x <= bridge_end
@@ -65,7 +93,7 @@ def _wheel_kinematics(
             off[j] = True
             support = 0 if x < line_x0 else n_supports - 1
             for c in range(4):
-                for k in range(n_modes):
+                for k in range(n_sig[c]):
                     phi_w[c, j, k] = 0.0
                 col = 2 * support + (1 if c % 2 == 0 else 0)  # z -> 2 s + 1, y -> 2 s
                 disp[c, j] = ug[col]
@@ -78,7 +106,7 @@ def _wheel_kinematics(
         for c in range(4):
             d = 0.0
             v = 0.0
-            for k in range(n_modes):
+            for k in range(n_sig[c]):
                 r = (
                     w0 * shapes[c, e, 0, k]
                     + w1 * shapes[c, e, 1, k]
@@ -86,8 +114,8 @@ def _wheel_kinematics(
                     + w3 * shapes[c, e + 1, 1, k]
                 )
                 phi_w[c, j, k] = r
-                d += r * q[k]
-                v += r * qd[k]
+                d += r * qp[c, k]
+                v += r * qdp[c, k]
             for g in range(n_g):
                 r = (
                     w0 * infl[c, e, 0, g]
@@ -99,6 +127,31 @@ def _wheel_kinematics(
                 v += r * vg[g]
             disp[c, j] = d
             vel[c, j] = v
+
+
+@nb.njit(cache=True, nogil=True, fastmath=True)
+def _packed_modal_accelerations(
+    rows, mode_index, n_sig, p, q_lat, participation, ag, q, qd, two_zeta_omega, omega2, out
+) -> None:
+    """``kernels.modal_accelerations`` on packed wheel rows (see :func:`pack_rail_modes`):
+    each wheel force acts on the modes that take part in its component."""
+    n_modes = q.size
+    n_ws = rows.shape[1]
+    for k in range(n_modes):
+        acc = -two_zeta_omega[k] * qd[k] - omega2[k] * q[k]
+        for g in range(ag.size):
+            acc -= participation[k, g] * ag[g]
+        out[k] = acc
+    gen = np.zeros((4, rows.shape[2]))  # generalised forces, packed per component
+    for w in range(n_ws):
+        force = (p[2 * w], q_lat[2 * w], p[2 * w + 1], q_lat[2 * w + 1])  # lz, ly, rz, ry
+        for c in range(4):
+            f = force[c]
+            for k in range(n_sig[c]):
+                gen[c, k] += rows[c, w, k] * f
+    for c in range(4):
+        for k in range(n_sig[c]):
+            out[mode_index[c, k]] -= gen[c, k]
 
 
 class StepState(NamedTuple):
@@ -128,7 +181,8 @@ class StepGround(NamedTuple):
 class StepLine(NamedTuple):
     """The rails under the wheels: wheelset offsets, the line grid, the bridge, the modal and
     quasi-static shapes on the rail elements, and the local compliances (2,) (z, y) on the
-    bridge, on the subgrade and beyond the model."""
+    bridge, on the subgrade and beyond the model. The modal shapes are packed per component
+    (:func:`pack_rail_modes`)."""
 
     axle_offsets: np.ndarray
     line_x0: float
@@ -137,6 +191,8 @@ class StepLine(NamedTuple):
     bridge_end: float
     n_supports: int
     shapes: np.ndarray
+    mode_index: np.ndarray
+    n_sig: np.ndarray
     infl: np.ndarray
     res_bridge: np.ndarray
     res_subgrade: np.ndarray
@@ -245,6 +301,8 @@ def advance_steps(
         bridge_end,
         n_supports,
         shapes,
+        mode_index,
+        n_sig,
         infl,
         res_bridge,
         res_subgrade,
@@ -271,7 +329,7 @@ def advance_steps(
     n_cars = X.shape[0]
     n_ws = axle_offsets.size
     n_modes = q.size
-    phi_w = np.zeros((4, n_ws, n_modes))
+    phi_w = np.zeros((4, n_ws, shapes.shape[3]))
     disp = np.zeros((4, n_ws))
     vel = np.zeros((4, n_ws))
     on_bridge = np.zeros(n_ws, np.bool_)
@@ -319,6 +377,8 @@ def advance_steps(
             bridge_end,
             n_supports,
             shapes,
+            mode_index,
+            n_sig,
             infl,
             q,
             qd,
@@ -363,7 +423,10 @@ def advance_steps(
         )
         measure_step(p, qlat, flags, dx, meas)
         vehicle_accelerations(X, V, K, C, M, G, fw, ws_index, A)
-        modal_accelerations(phi_w, p, qlat, participation, ag, q, qd, two_zeta_omega, omega2, qdd)
+        _packed_modal_accelerations(
+            phi_w, mode_index, n_sig, p, qlat, participation, ag, q, qd, two_zeta_omega, omega2,
+            qdd,
+        )  # fmt: skip
         done = step + 1
         finite = True
         total = 0.0
