@@ -187,3 +187,23 @@ def test_progress_bar_on_a_terminal_only_and_never_when_quiet():
     from tstbi_ros.cli import build_parser
 
     assert build_parser().parse_args(["--quiet", "modes"]).quiet
+
+
+def test_replay_refuses_a_bag_not_made_for_replay(tmp_path):
+    with BagWriter(tmp_path / "plain", overwrite=True):
+        pass
+    r = tstbi("replay", str(tmp_path / "plain"), "--check")
+    assert r.returncode == 3
+    assert "custom_data has no 'tstbi.run'" in r.stderr and "tstbi bags make" in r.stderr
+    r = tstbi("replay", str(tmp_path / "missing"), "--check")
+    assert r.returncode == 3 and "no such bag folder" in r.stderr
+    r = tstbi("replay", str(tmp_path / "plain"))  # neither --check nor --bless
+    assert r.returncode == 2
+
+
+def test_bags_list_names_every_suite_bag_and_make_refuses_an_unknown_one():
+    r = tstbi("bags", "list", check=True)
+    for name in ("no_earthquake", "elcentro_0.3g", "station_silent"):
+        assert name in r.stdout
+    r = tstbi("bags", "make", "no_such_bag")
+    assert r.returncode == 2 and "no bag no_such_bag" in r.stderr

@@ -335,6 +335,7 @@ def advance_steps(
     on_bridge = np.zeros(n_ws, np.bool_)
     off = np.zeros(n_ws, np.bool_)
     irr = np.zeros((6, n_ws))
+    xs = np.zeros(n_ws)
     ws_x = np.zeros((n_ws, 4))
     ws_v = np.zeros((n_ws, 4))
     res_z = np.zeros(n_ws)
@@ -391,9 +392,9 @@ def advance_steps(
             off,
         )
         if has_irr:
-            irregularity_at(
-                irr_x0, irr_dx, irr_profiles, axle_offsets + x_front, contact[0], speeds[i], irr
-            )
+            for j in range(n_ws):
+                xs[j] = axle_offsets[j] + x_front
+            irregularity_at(irr_x0, irr_dx, irr_profiles, xs, contact[0], speeds[i], irr)
         for j in range(n_ws):
             for d in range(4):
                 ws_x[j, d] = Xf[ws_flat[j, d]]
