@@ -508,7 +508,7 @@ def _cmd_bench(ns: argparse.Namespace, extra: list[str]) -> int:
     if not ns.transport:
         from tstbi_ros.bench.model import run_model_bench
 
-        return run_model_bench(as_json=ns.json)
+        return run_model_bench(as_json=ns.json, dt_s=ns.dt)
     from tstbi_ros.bench.transport import run_transport_bench
 
     return run_transport_bench(as_json=ns.json, seconds=ns.seconds)
@@ -783,6 +783,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="length of the run (default 10 s transport, 60 s stream)",
+    )
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help="the reference scenario's time step (s; default: the model's, 1 ms)",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_bench)

@@ -33,12 +33,15 @@ def evaluated_peaks(result) -> dict[str, float]:
     return {k: ev[k] for k in ("derailment_factor", "wheel_unloading")}
 
 
-def run_model_bench(as_json: bool = False, dt_s: float = 2.0e-4) -> int:
+def run_model_bench(as_json: bool = False, dt_s: float | None = None) -> int:
     # one core: set before numpy loads (the CLI imports it only here)
     for key in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(key, "1")
     from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.run import run_scenario
+    from tstbi_ros.model.simulation import DEFAULT_DT_S
+
+    dt_s = DEFAULT_DT_S if dt_s is None else dt_s
 
     t0 = time.perf_counter()
     default_modal()  # the modal basis: built once, cached for the runs below

@@ -35,6 +35,7 @@ def _case(args: tuple[str, float, float]) -> dict:
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     from tstbi_ros.groundmotion.scenario_file import write_scenario
     from tstbi_ros.model.run import run_scenario
+    from tstbi_ros.model.simulation import DEFAULT_DT_S, RESPONSE_INTERVAL_S, steps_per
 
     record, pga_g, speed = args
     with tempfile.TemporaryDirectory() as tmp:
@@ -43,7 +44,7 @@ def _case(args: tuple[str, float, float]) -> dict:
             {
                 "train": {"speed_kmh": speed},
                 "ground_motion": {"kind": "uniform", "scenario": str(sc), "pga_g": pga_g},
-                "simulation": {"output_every": 25},
+                "simulation": {"output_every": steps_per(RESPONSE_INTERVAL_S, DEFAULT_DT_S)},
             }
         )
     ev, raw = r.summary["evaluated"], r.summary["peaks"]

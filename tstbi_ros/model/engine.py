@@ -35,7 +35,13 @@ from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.seismic import highpass_sos, trapezoid_continued
-from tstbi_ros.model.simulation import DivergedError, Simulation, StepOutput, TrainPath
+from tstbi_ros.model.simulation import (
+    DEFAULT_DT_S,
+    DivergedError,
+    Simulation,
+    StepOutput,
+    TrainPath,
+)
 from tstbi_ros.model.train import Consist
 
 STATUS_OK, STATUS_DEGRADED, STATUS_DIVERGED = ResponseStatus
@@ -203,9 +209,9 @@ class StreamingEngine:
         speed_mps: float,
         irregularity: TrackIrregularity | None,
         uniform: bool = False,
-        dt_s: float = 2.0e-4,
+        dt_s: float = DEFAULT_DT_S,
         station_timeout_s: float = 0.5,
-        output_every: int = 50,
+        output_every: int = 10,
         reorder_window_s: float = 0.1,
         recovery_hold_s: float = 2.0,
     ) -> None:

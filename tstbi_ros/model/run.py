@@ -23,9 +23,9 @@ scale_component = "lateral"           # ... the cross-line y (default), "max_hor
 start = "train_enters_bridge"         # or a time in seconds from the start of the run
 
 [simulation]
-dt_s = 2.0e-4
+dt_s = 1.0e-3
 duration_s = 0.0                      # 0: until the last axle has left the bridge
-output_every = 10                     # keep every n-th step in the time histories
+output_every = 2                      # keep every n-th step in the time histories
 ```
 """
 
@@ -49,7 +49,7 @@ from tstbi_ros.model.basis import default_modal
 from tstbi_ros.model.irregularity import line_irregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.seismic import SupportMotion
-from tstbi_ros.model.simulation import PeakTracker, Simulation, TrainPath
+from tstbi_ros.model.simulation import DEFAULT_DT_S, PeakTracker, Simulation, TrainPath
 from tstbi_ros.model.train import Consist, build_consist
 
 _SECTIONS = {"train", "track", "ground_motion", "simulation", "bridge"}
@@ -199,9 +199,11 @@ def run_scenario(
         )
     sim_doc = doc.get("simulation", {})
     reject_unknown(sim_doc, {"dt_s", "duration_s", "output_every"}, f"{source} [simulation]")
-    dt = float(require(sim_doc, "dt_s", f"{source} [simulation]", positive=True, default=2e-4))
+    dt = float(
+        require(sim_doc, "dt_s", f"{source} [simulation]", positive=True, default=DEFAULT_DT_S)
+    )
     every = int(
-        require(sim_doc, "output_every", f"{source} [simulation]", int, positive=True, default=10)
+        require(sim_doc, "output_every", f"{source} [simulation]", int, positive=True, default=2)
     )
     path = TrainPath(start, times, speeds)
     duration = float(sim_doc.get("duration_s", 0.0))

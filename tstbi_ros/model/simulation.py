@@ -143,6 +143,19 @@ class TrainPath:
         return self._x
 
 
+# The coupled system's time step (s). Zhai's explicit scheme with the implicit local track and
+# Hertz contact: 1 ms keeps the evaluated peaks within 0.13 % of a quarter step on the reference
+# crossing and within 0.12 % of 0.2 ms at 200-350 km/h and 0.3 g (tstbi bench --dt), at five
+# times the speed of the 0.2 ms it replaced. It divides the 5 ms of the 200 Hz responses.
+DEFAULT_DT_S = 1.0e-3
+RESPONSE_INTERVAL_S = 5.0e-3  # the simulator node's TrainResponse interval (200 Hz)
+
+
+def steps_per(interval_s: float, dt_s: float) -> int:
+    """Steps of ``dt_s`` in ``interval_s`` (at least one)."""
+    return max(1, round(interval_s / dt_s))
+
+
 class Simulation:
     """The coupled system, stepped with a fixed ``dt``; see the module docstring."""
 

@@ -28,6 +28,7 @@ from tstbi_ros.groundmotion.scenario import load_layout
 from tstbi_ros.model.basis import default_modal
 from tstbi_ros.model.engine import STATUS_DIVERGED, STATUS_OK, StreamingEngine
 from tstbi_ros.model.irregularity import line_irregularity
+from tstbi_ros.model.simulation import DEFAULT_DT_S
 from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
@@ -53,7 +54,7 @@ PARAMS = [
     Param("irregularity", "low", "track irregularity: low, high or none"),
     Param("irregularity_seed", 1, "seed of the irregularity sample"),
     Param("uniform", False, "every support takes the first station's motion"),
-    Param("dt_s", 2.0e-4, "model time step (s); must divide the sample interval", positive),
+    Param("dt_s", DEFAULT_DT_S, "model time step (s); must divide the sample interval", positive),
     Param("publish_rate_hz", 100.0, "TrainResponse rate in model time (Hz)", positive),
     Param("station_timeout_s", 0.5, "a station this far behind the others is stale (s)", positive),
     *STATION_INPUT,

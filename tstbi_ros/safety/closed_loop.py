@@ -23,6 +23,7 @@ from tstbi_ros.control.braking import BrakingParams, TrainControl
 from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
 from tstbi_ros.groundmotion.scenario import Scenario
 from tstbi_ros.groundmotion.stream import blocks
+from tstbi_ros.model.simulation import DEFAULT_DT_S, RESPONSE_INTERVAL_S, steps_per
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider
 from tstbi_ros.safety.ground import StationRecords
@@ -35,7 +36,7 @@ from tstbi_ros.safety.triggers import (
     alert_arrival_s,
 )
 
-RESPONSE_EVERY = 25  # 5 ms at dt = 0.2 ms: the simulator node's TrainResponse rate
+RESPONSE_EVERY = steps_per(RESPONSE_INTERVAL_S, DEFAULT_DT_S)  # the simulator node's rate
 
 
 @dataclass

@@ -24,7 +24,14 @@ import numpy as np
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.seismic import SupportMotion
-from tstbi_ros.model.simulation import DivergedError, Simulation, TrainPath
+from tstbi_ros.model.simulation import (
+    DEFAULT_DT_S,
+    RESPONSE_INTERVAL_S,
+    DivergedError,
+    Simulation,
+    TrainPath,
+    steps_per,
+)
 from tstbi_ros.model.train import Consist
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
@@ -49,11 +56,13 @@ class SpeedLookahead:
         limits: LimitSet,
         cfg: Lookahead,
         irregularity: TrackIrregularity | None,
-        dt_s: float = 2.0e-4,
-        output_every: int = 25,
+        dt_s: float = DEFAULT_DT_S,
+        output_every: int | None = None,
     ) -> None:
         self.modal, self.consist, self.limits, self.cfg = modal, consist, limits, cfg
         self.irr = irregularity
+        if output_every is None:  # the simulator node's response rate
+            output_every = steps_per(RESPONSE_INTERVAL_S, dt_s)
         self.pause: Any = None  # an Event: set while the live simulator is behind (a worker's)
         self.dt, self.every = dt_s, output_every
         s = modal.structure
