@@ -211,7 +211,7 @@ class StreamingEngine:
         uniform: bool = False,
         dt_s: float = DEFAULT_DT_S,
         station_timeout_s: float = 0.5,
-        output_every: int = 10,
+        output_every: int = 50,
         reorder_window_s: float = 0.1,
         recovery_hold_s: float = 2.0,
     ) -> None:

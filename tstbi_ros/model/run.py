@@ -23,9 +23,9 @@ scale_component = "lateral"           # ... the cross-line y (default), "max_hor
 start = "train_enters_bridge"         # or a time in seconds from the start of the run
 
 [simulation]
-dt_s = 1.0e-3
+dt_s = 2.0e-4
 duration_s = 0.0                      # 0: until the last axle has left the bridge
-output_every = 2                      # keep every n-th step in the time histories
+output_every = 10                     # keep every n-th step in the time histories
 ```
 """
 
@@ -203,7 +203,7 @@ def run_scenario(
         require(sim_doc, "dt_s", f"{source} [simulation]", positive=True, default=DEFAULT_DT_S)
     )
     every = int(
-        require(sim_doc, "output_every", f"{source} [simulation]", int, positive=True, default=2)
+        require(sim_doc, "output_every", f"{source} [simulation]", int, positive=True, default=10)
     )
     path = TrainPath(start, times, speeds)
     duration = float(sim_doc.get("duration_s", 0.0))

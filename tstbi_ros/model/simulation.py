@@ -144,10 +144,12 @@ class TrainPath:
 
 
 # The coupled system's time step (s). Zhai's explicit scheme with the implicit local track and
-# Hertz contact: 1 ms keeps the evaluated peaks within 0.13 % of a quarter step on the reference
-# crossing and within 0.12 % of 0.2 ms at 200-350 km/h and 0.3 g (tstbi bench --dt), at five
-# times the speed of the 0.2 ms it replaced. It divides the 5 ms of the 200 Hz responses.
-DEFAULT_DT_S = 1.0e-3
+# Hertz contact would run at 1 ms with every evaluated peak within 0.13 % of its quarter step
+# (16 x real time, `tstbi bench --dt 1e-3`), but the flange-climbing rule (a wheel under 5 % of
+# its load with the flange in contact) misses on the default closed-loop crossing at 1 ms the
+# climbing it finds at 0.2 ms (evaluated Q/P 83 % against 100 %): kept at 0.2 ms until that
+# rule no longer depends on resolving sub-millisecond dips.
+DEFAULT_DT_S = 2.0e-4
 RESPONSE_INTERVAL_S = 5.0e-3  # the simulator node's TrainResponse interval (200 Hz)
 
 
