@@ -2,55 +2,11 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 3990000000
+    nanoseconds: 3980000000
   starting_time:
     nanoseconds_since_epoch: 1767225600010000000
-  message_count: 1120
+  message_count: 880
   topics_with_message_count:
-  - topic_metadata:
-      name: /ground_motion
-      type: tstbi_msgs/msg/GroundMotion
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_610bc395d2073cdf2ce2d3a196a0bd851d9ee5450e985192219861c2250c7358
-    message_count: 240
-  - topic_metadata:
-      name: /earthquake_alert
-      type: tstbi_msgs/msg/EarthquakeAlert
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 50
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_d5f6c716fb158ca8022743757bc623dc34907bdec79dd3f703ea0aec7f9b1f82
-    message_count: 0
   - topic_metadata:
       name: /train_response
       type: tstbi_msgs/msg/TrainResponse
@@ -142,21 +98,27 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
-  - no_earthquake.new_0.mcap
+  - no_earthquake_0.mcap
   files:
-  - path: no_earthquake.new_0.mcap
+  - path: no_earthquake_0.mcap
     starting_time:
       nanoseconds_since_epoch: 1767225600010000000
     duration:
-      nanoseconds: 3990000000
-    message_count: 1120
+      nanoseconds: 3980000000
+    message_count: 880
   custom_data:
-    tstbi.run: '{"layout": "[layout]\nsample_rate_hz = 200.0\nwave_delays_s = [0.0,
-      0.08533333333333333, 0.16]\n[[station]]\nid = \"GM00\"\nchainage_m = 0.0\n[[station]]\nid
-      = \"GM08\"\nchainage_m = 256.0\n[[station]]\nid = \"GM15\"\nchainage_m = 480.0\n",
-      "made_by": "tstbi bags make no_earthquake", "parameters": {"safety": {"cars":
-      ["motor", "trailer"], "start_m": -5.0}, "simulator": {"cars": ["motor", "trailer"],
-      "publish_rate_hz": 100.0, "speed_kmh": 300.0, "start_m": -5.0}, "train": {"speed_kmh":
-      300.0, "start_m": -5.0}}, "shows": "the track irregularity alone: seismographs
-      at rest, no alert, the train keeps its speed", "version": 1}'
+    tstbi.run: '{"inputs": {"at_rest": true, "duration_s": 4.0, "scenario_toml": "[stream]\nsample_rate_hz
+      = 200.0\nblock_samples = 10\nlead_in_s = 0.0\nline_azimuth_deg = 0.0\n[source]\nkind
+      = \"record\"\nrecord = \"elcentro1940\"\nlength = \"shortest\"\nbaseline = \"mean\"\nscale_pga_g
+      = 0.3\n[spatial]\nkind = \"wave_passage\"\napparent_velocity_mps = 3000.0\nangle_deg
+      = 0.0\n[[station]]\nid = \"GM00\"\nchainage_m = 0.0\n[[station]]\nid = \"GM08\"\nchainage_m
+      = 256.0\n[[station]]\nid = \"GM15\"\nchainage_m = 480.0\n", "silent": {}}, "layout":
+      "[layout]\nsample_rate_hz = 200.0\nwave_delays_s = [0.0, 0.08533333333333333,
+      0.16]\n[[station]]\nid = \"GM00\"\nchainage_m = 0.0\n[[station]]\nid = \"GM08\"\nchainage_m
+      = 256.0\n[[station]]\nid = \"GM15\"\nchainage_m = 480.0\n", "made_by": "tstbi
+      bags make no_earthquake", "parameters": {"safety": {"cars": ["motor", "trailer"],
+      "start_m": -5.0}, "simulator": {"cars": ["motor", "trailer"], "publish_rate_hz":
+      100.0, "speed_kmh": 300.0, "start_m": -5.0}, "train": {"speed_kmh": 300.0, "start_m":
+      -5.0}}, "shows": "the track irregularity alone: seismographs at rest, no alert,
+      the train keeps its speed", "version": 1}'
   ros_distro: jazzy

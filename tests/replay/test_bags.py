@@ -13,6 +13,7 @@ from rosbags.highlevel import AnyReader
 from tests.conftest import REPO, tstbi
 from tstbi_ros.bag.msgdef import message_definition
 from tstbi_ros.bag.reader import BagReader
+from tstbi_ros.replay.run_spec import read_run_spec
 from tstbi_ros.replay.suite import load_suite
 
 BAGS = REPO / "bags"
@@ -45,9 +46,11 @@ def test_bag_is_small_and_opens_in_rosbags_and_mcap_ros2(name):
             make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
         )
     assert len(decoded) == n
-    assert {"/ground_motion", "/train_response", "/safety_indices", "/speed_advisory"} <= set(
-        reader.topics
-    )
+    assert {"/train_response", "/safety_indices", "/speed_advisory"} <= set(reader.topics)
+    # no copy of a record: the inputs are made from the records installed with their packages
+    assert "/ground_motion" not in reader.topics
+    run = read_run_spec(bag)
+    assert run.inputs["scenario_toml"] and run.inputs["duration_s"] > 0
 
 
 def strict_json(text: str):

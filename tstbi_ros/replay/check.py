@@ -1,9 +1,11 @@
 """``tstbi replay BAG --check | --bless``: run a bag's inputs through the nodes again, in
 lockstep, and compare the outputs with the recorded ones (or take them as the new record).
 
-The blessed bag holds the inputs as they were and the new outputs, each output logged at the
-record time of its model time (the stream's sample 0 + model time), so that the bag reads as
-one real-time run in any player or viewer."""
+The inputs are the bag's own (a recorded run), or made again from the records installed with
+their packages where the run describes them (a suite bag keeps no copy of a record). The
+blessed bag holds the inputs it held and the new outputs, each output logged at the record
+time of its model time (the stream's sample 0 + model time), so that the bag reads as one
+real-time run in any player or viewer."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from tstbi_ros.bag.msgdef import message_definition
 from tstbi_ros.bag.reader import BagReader
 from tstbi_ros.bag.writer import BagWriter
 from tstbi_ros.replay.compare import compare_outputs, load_tolerance, read_outputs
+from tstbi_ros.replay.inputs import make_input_bag
 from tstbi_ros.replay.lockstep_run import run_lockstep
 from tstbi_ros.replay.run_spec import (
     INPUT_TOPICS,
@@ -68,13 +71,14 @@ def _model_time_s(topic: str, raw: bytes, classes) -> float:
     return float(m.model_time_s)
 
 
-def write_blessed(bag: Path, outputs: Path, run: RunSpec, target: Path) -> None:
-    """``target``: the inputs of ``bag`` and the topics of ``outputs``, with ``run``."""
+def write_blessed(bag: Path, played: Path, outputs: Path, run: RunSpec, target: Path) -> None:
+    """``target``: the inputs ``bag`` holds, the topics of ``outputs`` (logged on the clock of
+    the ``played`` inputs), ``run``."""
     from tstbi_ros.ros.msgtypes import message_class
 
     src, new = BagReader(bag), BagReader(outputs)
-    epoch = _record_epoch_ns(bag)
-    start = src.start_ns
+    epoch = _record_epoch_ns(played)
+    start = BagReader(played).start_ns
     entries = []
     for m in src.messages([t for t in INPUT_TOPICS if t in src.topics]):
         entries.append((m.log_time_ns, 0, len(entries), m.topic, bytes(m.data)))
@@ -123,11 +127,13 @@ def replay(
     tol = load_tolerance(tolerance)
     with tempfile.TemporaryDirectory(prefix="tstbi-replay-") as tmp:
         work = keep or Path(tmp)
-        outputs = run_lockstep(bag, run, work)
+        played = make_input_bag(run, work / "inputs" / "inputs") if run.inputs else bag
+        outputs = run_lockstep(played, run, work)
         if bless:
-            staged = bag.with_name(bag.name + ".new")
-            write_blessed(bag, outputs, run, staged)
-            replace_bag(bag, staged)
+            with tempfile.TemporaryDirectory(dir=bag.parent, prefix=".bless-") as stage:
+                staged = Path(stage) / bag.name  # (the MCAP file is named after its folder)
+                write_blessed(bag, played, outputs, run, staged)
+                replace_bag(bag, staged)
             counts = {t: i.message_count for t, i in BagReader(bag).topics.items()}
             out(f"[replay] {bag}: blessed with the new outputs ({counts})")
             return EXIT_AGREE, {"bag": str(bag), "blessed": True, "counts": counts}

@@ -66,6 +66,25 @@ def _stamp_ns(stamp, ns: int) -> None:
     stamp.sec, stamp.nanosec = ns // 10**9, ns % 10**9
 
 
+def make_input_bag(run: RunSpec, path: Path) -> Path:
+    """The inputs a suite bag describes (``run.inputs``), made now from the records installed
+    with their packages, into the bag ``path``."""
+    from tstbi_ros.groundmotion.scenario import load_scenario
+
+    spec = run.inputs
+    path.parent.mkdir(parents=True, exist_ok=True)
+    scenario_file = path.parent / "scenario.toml"
+    scenario_file.write_text(spec["scenario_toml"])
+    messages = input_messages(
+        load_scenario(scenario_file),
+        float(spec["duration_s"]),
+        silent={str(k): float(v) for k, v in (spec.get("silent") or {}).items()},
+        at_rest=bool(spec.get("at_rest", False)),
+    )
+    write_input_bag(path, messages, run)
+    return path
+
+
 def write_input_bag(path: Path, messages, run: RunSpec) -> dict[str, int]:
     """A bag of ``messages`` with ``run`` in its custom_data; the count per topic."""
     from rclpy.serialization import serialize_message

@@ -1,6 +1,8 @@
 """What a bag made for replay says of its run, in ``metadata.yaml`` ``custom_data``
 (key :data:`RUN_KEY`, JSON): the station layout (a layout TOML, so that no record file is
-needed), the parameters of the simulator, safety and train nodes, and how it was made."""
+needed), the parameters of the simulator, safety and train nodes, how it was made, and for a
+suite bag how its inputs are made (``inputs``: the scenario TOML naming a record installed
+with a package, the seconds, the faults), since such a bag keeps no copy of the record."""
 
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ class RunSpec:
     parameters: dict[str, dict] = field(default_factory=dict)  # node -> its parameters
     made_by: str = ""
     shows: str = ""
+    inputs: dict = field(default_factory=dict)  # empty: the inputs are in the bag
 
     def to_json(self) -> str:
         return json.dumps(
@@ -36,6 +39,7 @@ class RunSpec:
                 "parameters": self.parameters,
                 "made_by": self.made_by,
                 "shows": self.shows,
+                "inputs": self.inputs,
             },
             sort_keys=True,
         )
@@ -50,7 +54,13 @@ class RunSpec:
             unknown = sorted(set(params) - set(NODES))
             if unknown:
                 raise ValueError(f"parameters for unknown nodes {unknown}")
-            return cls(str(doc["layout"]), params, doc.get("made_by", ""), doc.get("shows", ""))
+            return cls(
+                str(doc["layout"]),
+                params,
+                doc.get("made_by", ""),
+                doc.get("shows", ""),
+                dict(doc.get("inputs") or {}),
+            )
         except (ValueError, KeyError, TypeError, AttributeError) as exc:
             raise ReplayError(f"{where}: custom_data {RUN_KEY}: {exc}") from None
 
@@ -60,7 +70,7 @@ class RunSpec:
             if node not in NODES:
                 raise ReplayError(f"--param {node}.*: no node {node!r} (one of {NODES})")
             params[node].update(values)
-        return RunSpec(self.layout_toml, params, self.made_by, self.shows)
+        return RunSpec(self.layout_toml, params, self.made_by, self.shows, self.inputs)
 
 
 def read_run_spec(bag: Path) -> RunSpec:

@@ -1,6 +1,8 @@
 """The regression suite (``bags/suite.toml``): each entry says how its bag is made, and
-``tstbi bags make NAME`` makes it - the inputs offline from the ground-motion scenario
-(:mod:`tstbi_ros.replay.inputs`), the outputs by a lockstep run, blessed into the bag.
+``tstbi bags make NAME`` makes it: the bag holds the run (the scenario naming a record
+installed with its package, the faults) and the outputs of a lockstep run; the inputs are made
+again from the installed record at every replay (:mod:`tstbi_ros.replay.inputs`), so no copy
+of a record is kept.
 
 ```toml
 [[bag]]
@@ -96,12 +98,12 @@ def load_suite(path: Path = SUITE_FILE) -> list[SuiteBag]:
 
 def make_bag(entry: SuiteBag, bags_dir: Path, out=print) -> Path:
     """Make ``bags_dir/entry.name``: the inputs, then a lockstep run blessed into it."""
+    from tstbi_ros.bag.writer import BagWriter
     from tstbi_ros.groundmotion.scenario import layout_toml, load_layout, load_scenario
     from tstbi_ros.groundmotion.scenario_file import write_scenario
     from tstbi_ros.model.crossing import crossing_setup
     from tstbi_ros.replay.check import replay
-    from tstbi_ros.replay.inputs import input_messages, write_input_bag
-    from tstbi_ros.replay.run_spec import RunSpec
+    from tstbi_ros.replay.run_spec import RUN_KEY, RunSpec
 
     bag = bags_dir / entry.name
     with tempfile.TemporaryDirectory(prefix="tstbi-bag-") as tmp:
@@ -131,9 +133,15 @@ def make_bag(entry: SuiteBag, bags_dir: Path, out=print) -> Path:
             },
             made_by=f"tstbi bags make {entry.name}",
             shows=entry.shows,
+            inputs={
+                "scenario_toml": path.read_text(),
+                "duration_s": entry.duration_s,
+                "silent": entry.silent,
+                "at_rest": at_rest,
+            },
         )
-        messages = input_messages(scenario, entry.duration_s, silent=entry.silent, at_rest=at_rest)
-        counts = write_input_bag(bag, messages, run)
-    out(f"[bags] {entry.name}: inputs {counts}; running the pipeline in lockstep")
+    with BagWriter(bag, overwrite=True) as writer:  # the run only: its inputs are made
+        writer.custom_data[RUN_KEY] = run.to_json()
+    out(f"[bags] {entry.name}: {entry.shows}; running the pipeline in lockstep")
     replay(bag, bless=True, out=out)
     return bag
