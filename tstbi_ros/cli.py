@@ -788,7 +788,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--dt",
         type=float,
         default=None,
-        help="the reference scenario's time step (s; default: the model's, 0.2 ms)",
+        help="the reference scenario's time step (s; default: the model's, 1 ms)",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_bench)

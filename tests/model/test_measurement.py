@@ -12,7 +12,6 @@ from scipy import signal
 
 from tstbi_ros.groundmotion.scenario_file import write_scenario
 from tstbi_ros.model.measurement import (
-    Evaluated,
     MeasurementConfig,
     load_measurement,
     measure_step,
@@ -21,8 +20,6 @@ from tstbi_ros.model.measurement import (
 )
 from tstbi_ros.model.run import run_scenario
 from tstbi_ros.model.train import build_consist
-from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
-from tstbi_ros.safety.limits import load_limit_set
 
 DT = 2e-4
 P_ST = 7.0e4
@@ -110,7 +107,8 @@ def test_a_standing_train_averages_over_time():
 
 def test_unloaded_wheel_under_flange_force_has_a_large_qp_and_climbs():
     """Q/P uses max(P, 5 % P_st): a wheel off the tread with 20.4 kN of flange force reads
-    20.4 / 3.5 = 5.8, not 0; and it is flagged climbing (state LOST_FLANGE)."""
+    20.4 / 3.5 = 5.8, not 0; and it is flagged climbing once its low-passed load is under the
+    floor, 33 ms on (the 4th-order 20 Hz filter's step response)."""
     n = 3000
     p = np.full((n, 2), P_ST)
     q = np.zeros((n, 2))
@@ -122,31 +120,62 @@ def test_unloaded_wheel_under_flange_force_has_a_large_qp_and_climbs():
     assert values[-1, 0] == pytest.approx(20.4e3 / (0.05 * P_ST), rel=1e-3)
     assert values[-1, 1] == pytest.approx(0.0, abs=1e-9)
     st = new_state(MeasurementConfig(), DT, np.full(2, P_ST), p[0], q[0])
+    first = None
     for k in range(n):
         measure_step(p[k], q[k], flags[k], 0.016, st)
+        if first is None and st.climbing[0]:
+            first = k
     assert st.climbing.tolist() == [1, 0]
-    # flange contact with the wheel loaded is not climbing; flange with P under the floor is
-    st = new_state(MeasurementConfig(), DT, np.full(2, P_ST), p[0], q[0])
-    measure_step(np.array([P_ST, 0.04 * P_ST]), np.zeros(2), np.array([1, 1], np.uint8), 0.0, st)
-    assert st.climbing.tolist() == [0, 1]
+    sos = signal.butter(4, 20.0, "lowpass", fs=1 / DT, output="sos")
+    p_lp = signal.sosfilt(sos, p[:, 0] - P_ST) + P_ST  # at rest on P_ST
+    assert first == int(np.argmax(p_lp < 0.05 * P_ST))
+    assert (first - 1000) * DT == pytest.approx(0.033, abs=1e-3)
     # the unloading channel is one-sided, its extreme the largest value
     assert peaks[-1, 3] == pytest.approx(1.0, abs=1e-6)
 
 
-def _crossing(every: int, record="lomaprieta1989", pga=0.2, speed=350.0, tmp=None):
+@pytest.mark.parametrize("dt", [2e-4, 1e-3])
+def test_climbing_needs_the_unloaded_flange_contact_to_last(dt):
+    """At 0.2 and 1 ms: flange contact with the wheel loaded is not climbing; a wheel bouncing
+    off the tread (no load with its flange in contact for 5 ms of every 20 ms) lands again each
+    time and does not climb; one unloaded under flange force for 10 ms does not, for 50 ms
+    does; the same at both steps."""
+    cfg = MeasurementConfig()
+
+    def flagged(unloaded, flag=1, load=0.0):
+        st = new_state(cfg, dt, np.full(2, P_ST), np.full(2, P_ST), np.zeros(2))
+        for off in unloaded:
+            p = np.array([load if off else P_ST, P_ST])
+            measure_step(p, np.array([1e4, 0.0]), np.array([flag, 0], np.uint8), 0.02, st)
+        return bool(st.climbing[0])
+
+    def steps(seconds):
+        return round(seconds / dt)
+
+    bounce = ([True] * steps(0.005) + [False] * steps(0.015)) * 20
+    assert not flagged(bounce)
+    assert not flagged([True] * steps(0.01))
+    assert flagged([True] * steps(0.05))
+    assert flagged([True] * steps(0.05), flag=3)
+    # a step down to 20 % stays over the floor though the Butterworth overshoots (11 %)
+    assert not flagged([True] * steps(0.2), load=0.2 * P_ST)
+    assert not flagged([True] * steps(0.2), flag=0)  # tread contact only: no flange force
+
+
+def _crossing(every: int, record="lomaprieta1989", pga=0.2, speed=350.0, tmp=None, dt_s=2e-4):
     sc = write_scenario(tmp, "@" + record, None)
     return run_scenario(
         {
             "train": {"cars": ["motor", "trailer"], "speed_kmh": speed},
             "ground_motion": {"kind": "uniform", "scenario": str(sc), "pga_g": pga},
-            "simulation": {"output_every": every},
+            "simulation": {"output_every": every, "dt_s": dt_s},
         }
     )
 
 
 @pytest.fixture(scope="module")
 def loma_prieta(tmp_path_factory):
-    """Loma Prieta 0.2 g lateral at 350 km/h, two cars: wheels climb."""
+    """Loma Prieta 0.2 g lateral at 350 km/h, two cars: wheels lift off under flange force."""
     return _crossing(25, tmp=tmp_path_factory.mktemp("lp"))
 
 
@@ -160,49 +189,28 @@ def test_evaluated_peaks_do_not_depend_on_the_sampling(loma_prieta, tmp_path):
         assert max(got) <= 1.01 * min(got), (name, got)
 
 
-def test_no_qp_under_its_limit_while_a_wheel_climbs(loma_prieta):
-    """Wherever a wheel carries under 5 % of its static load with its flange against the rail,
-    the derailment factor the safety node evaluates is at or over its limit (the review's case:
-    Loma Prieta, 350 km/h, two cars, where Q/P read 0 for such wheels)."""
+def test_a_lift_off_under_flange_force_reads_a_large_qp_the_same_at_either_step(
+    loma_prieta, tmp_path
+):
+    """The review's case (Loma Prieta, 350 km/h, two cars), where Q/P read 0 for wheels under
+    5 % of their static load with the flange against the rail: such lift-offs happen at the
+    sampled steps, the raw Q/P there is Q / (5 % P_st), never 0, and the evaluated channels
+    count them through the floored low-passed load. They are brief bounces (the low-passed load
+    stays over half the static load), so no wheel is flagged climbing - at 0.2 ms as at 1 ms,
+    whose evaluated peaks agree within 0.5 % (the raw dips themselves are resolved only by the
+    finer step)."""
     h = loma_prieta.histories
-    consist = build_consist(["motor", "trailer"])
-    p_st = consist.static_wheel_loads()
-    climbing = np.asarray(h["evaluated_climbing"]).astype(bool)
-    at_sample = (np.asarray(h["p_n"]) < 0.05 * p_st) & np.isin(np.asarray(h["contact"]), [1, 3])
-    assert climbing.any(), "the case should have a wheel climbing"
-    assert climbing[at_sample].all()  # a climbing wheel seen at a sample is flagged
-    monitor = SafetyMonitor(load_limit_set(), 480.0, -consist.axle_offsets_m[-1])
-    seen = 0
-    for k, t in enumerate(h["t_s"]):
-        ev = Evaluated(
-            np.zeros(p_st.size),
-            np.asarray(h["evaluated_derailment_factor_peak"][k]),
-            np.zeros(p_st.size),
-            np.asarray(h["evaluated_wheel_unloading_peak"][k]),
-            np.zeros(p_st.size // 2),
-            np.asarray(h["evaluated_wheelset_lateral_force_peak_n"][k]),
-            np.asarray(h["evaluated_climbing"][k]),
-            20.0,
-            2.0,
-            0.05,
-        )
-        sample = ResponseSample(
-            float(t),
-            float(h["front_m"][k]),
-            350 / 3.6,
-            2,
-            np.asarray(h["p_n"][k]),
-            np.asarray(h["q_n"][k]),
-            p_st,
-            np.asarray(h["h_n"][k]),
-            np.asarray(h["carbody_acc_y"][k]),
-            np.asarray(h["carbody_acc_z"][k]),
-            ev,
-        )
-        qp = next(s for s in monitor.update(sample) if s.name == "derailment_factor")
-        if climbing[k].any():
-            seen += 1
-            assert qp.ratio >= 1.0 and qp.climbing, (t, qp)
-    assert seen == int(climbing.any(axis=1).sum())
-    # the raw per-step peak reads it too: never 0 for an unloaded wheel under flange force
+    p_st = build_consist(["motor", "trailer"]).static_wheel_loads()
+    p_n, q_n = np.asarray(h["p_n"]), np.asarray(h["q_n"])
+    lift_off = (p_n < 0.05 * p_st) & np.isin(np.asarray(h["contact"]), [1, 3])
+    assert lift_off.any(), "the case should have a wheel off its load under flange force"
+    raw_qp = np.abs(q_n[lift_off]) / (0.05 * np.broadcast_to(p_st, p_n.shape)[lift_off])
+    assert raw_qp.max() > 1.0
     assert loma_prieta.summary["peaks"]["derailment_factor"] > 0.8
+    coarse = _crossing(5, tmp=tmp_path, dt_s=1e-3)
+    for run in (loma_prieta, coarse):
+        assert not np.asarray(run.histories["evaluated_climbing"]).any()
+        assert run.summary["evaluated"]["wheel_unloading"] < 0.5
+    for name in ("derailment_factor", "wheel_unloading", "wheelset_lateral_force_n"):
+        fine, rough = (r.summary["evaluated"][name] for r in (loma_prieta, coarse))
+        assert rough == pytest.approx(fine, rel=5e-3), name

@@ -139,7 +139,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
         vehicle_accelerations,
         zhai_predict,
     )
-    from tstbi_ros.model.simulation import WS, Simulation, TrainPath
+    from tstbi_ros.model.simulation import DEFAULT_DT_S, WS, Simulation, TrainPath
     from tstbi_ros.model.stepper import _packed_modal_accelerations, _wheel_kinematics
     from tstbi_ros.model.train import build_consist
 
@@ -148,7 +148,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     s = modal.structure
     irr = sample_irregularity(s.line_x_m[-1] + 300.0, seed=1, x0_m=-250.0, taper_m=30.0)
     sim = Simulation(
-        modal, cons, TrainPath(300.0, np.array([0.0]), np.array([83.3])), irr, None, 2e-4
+        modal, cons, TrainPath(300.0, np.array([0.0]), np.array([83.3])), irr, None, DEFAULT_DT_S
     )
     sim.advance(500, 500)
     x_front = sim.path._x
@@ -192,7 +192,9 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
                     sim._w2,
                     qdd,
                 ),
-                zhai_predict(sim.q.copy(), sim.qd.copy(), sim.qdd, sim.qdd_prev, 2e-4, 0.5, 0.5),
+                zhai_predict(
+                    sim.q.copy(), sim.qd.copy(), sim.qdd, sim.qdd_prev, DEFAULT_DT_S, 0.5, 0.5
+                ),
             )
         ),
         "rails_under_wheels": timed(
@@ -234,7 +236,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
                     p,
                     sim._contact_params,
                     83.3,
-                    2e-4,
+                    DEFAULT_DT_S,
                     fw,
                     q,
                     flags,
@@ -259,7 +261,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
                     sim.V.ravel().copy(),
                     sim.A.ravel(),
                     sim.A_prev.ravel(),
-                    2e-4,
+                    DEFAULT_DT_S,
                     0.5,
                     0.5,
                 ),

@@ -4,7 +4,7 @@ processing computes them from its dense signal, before the responses are sampled
 The assessment quantities of UIC 518 / EN 14363:2016 (its table of assessment quantities and
 their processing): the wheel forces Y (here Q, lateral) and Q (here P, vertical) low-passed
 at 20 Hz; the derailment quotient (Y/Q)_2m and the track-shifting force (sum Y)_2m as 2 m
-sliding means over the distance travelled. Evaluated here, per step (dt 0.2 ms, 1.7 cm of
+sliding means over the distance travelled. Evaluated here, per step (dt 1 ms, 8.3 cm of
 track at 300 km/h), so that a published response's values do not depend on when it is
 sampled:
 
@@ -17,8 +17,15 @@ sampled:
 - wheelset lateral force H = Q_lp,left + Q_lp,right, its 2 m mean;
 - wheel unloading (P_st - P_lp) / P_st per wheel, low-passed, no mean (the vertical force is
   assessed low-passed without a sliding mean in the same table);
-- climbing: a wheel whose raw load is under the floor while its flange is in contact (contact
-  state LOST_FLANGE, or FLANGE with P < floor) at any step.
+- climbing: a wheel whose low-passed load P_lp is under the floor while its flange is in
+  contact (contact state FLANGE or LOST_FLANGE) at any step. A flange climbs the rail only if
+  the lateral force acts on the unloaded wheel for long enough: a derailment quotient over its
+  limit is judged with its duration or its time-window mean (Ishida and Matsuo, "Safety
+  criteria for evaluation of railway vehicle derailment", 1999; the AAR's wheel-climb duration
+  of 50 ms). The 20 Hz low-pass takes 33 ms to fall to the floor on a lost load, so a wheel
+  bouncing off the tread for a millisecond at the P2 resonance and landing again does not
+  climb, and the flag depends neither on the step resolving such dips nor on when responses
+  are sampled.
 Each response carries every channel's value at its time and its extreme (largest |value|, or
 largest value for the one-sided unloading) since the previous response; the 2 m windows hold at
 most ``max_window_s`` of steps (a crawling or standing train: a time mean).
@@ -80,7 +87,7 @@ class MeasurementState(NamedTuple):
     weights);
     outputs: lp (2 n_w) P_lp then Q_lp, value (C + n_w) Q/P_2m, H_2m, unloading at the last step,
     peak (C + n_w) extremes since the last reset, climbing (n_w); p_static (n_w); the window
-    (m) and the wheel-load floor (fraction of the static load)."""
+    (m), the wheel-load floor (fraction of the static load) and the low-pass cut-off (Hz)."""
 
     sos: np.ndarray
     zi: np.ndarray
@@ -168,7 +175,7 @@ def measure_step(p, q, flags, dx, state) -> None:
     w = max(dx, 1e-9)  # a standing train: equal weights, a time mean
     for i in range(n_w):
         ring[head, i] = lp[n_w + i] / max(lp[i], floor * p_st[i])
-        if flags[i] == 3 or (flags[i] == 1 and p[i] < floor * p_st[i]):
+        if (flags[i] == 3 or flags[i] == 1) and lp[i] < floor * p_st[i]:
             climbing[i] = 1
     for j in range(n_ws):
         ring[head, n_w + j] = lp[n_w + 2 * j] + lp[n_w + 2 * j + 1]

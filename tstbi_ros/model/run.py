@@ -23,7 +23,7 @@ scale_component = "lateral"           # ... the cross-line y (default), "max_hor
 start = "train_enters_bridge"         # or a time in seconds from the start of the run
 
 [simulation]
-dt_s = 2.0e-4
+dt_s = 1.0e-3                         # the model's step (s); must divide the sample interval
 duration_s = 0.0                      # 0: until the last axle has left the bridge
 output_every = 10                     # keep every n-th step in the time histories
 ```

@@ -144,12 +144,12 @@ class TrainPath:
 
 
 # The coupled system's time step (s). Zhai's explicit scheme with the implicit local track and
-# Hertz contact would run at 1 ms with every evaluated peak within 0.13 % of its quarter step
-# (16 x real time, `tstbi bench --dt 1e-3`), but the flange-climbing rule (a wheel under 5 % of
-# its load with the flange in contact) misses on the default closed-loop crossing at 1 ms the
-# climbing it finds at 0.2 ms (evaluated Q/P 83 % against 100 %): kept at 0.2 ms until that
-# rule no longer depends on resolving sub-millisecond dips.
-DEFAULT_DT_S = 2.0e-4
+# Hertz contact: at 1 ms every evaluated peak of the reference crossing is within 0.13 % of its
+# quarter step, within 0.12 % of 0.2 ms at 200-350 km/h and 0.3 g, and the flange-climbing flag
+# (on the low-passed load, model/measurement.py) agrees; 16 x real time on one core
+# (`tstbi bench`, `tstbi bench --dt 2e-4` for the finer step). It must divide the ground-motion
+# sample interval (5 ms at the published 200 Hz).
+DEFAULT_DT_S = 1.0e-3
 RESPONSE_INTERVAL_S = 5.0e-3  # the simulator node's TrainResponse interval (200 Hz)
 
 

@@ -4,9 +4,9 @@ of a limit set, with their peaks, locations and first-passage reliability.
 Per response (signed signals; the limit applies to |x| for two-sided indices):
 - derailment factor Q/P per wheel (Zhang et al. 2010 eq. 12): under the
   ``filtered_sliding_mean`` rule the model's (Q_lp / max(P_lp, 5 % P_st))_2m
-  (``model.measurement``), its largest |value|
-  since the previous response compared with the limit; a wheel climbing (load under 5 % of
-  static with the flange in contact) counts at least at the limit; under the sample rules
+  (``model.measurement``), its largest |value| since the previous response compared with the
+  limit; a wheel climbing (20 Hz low-passed load under 5 % of static with the flange in
+  contact) counts at least at the limit; under the sample rules
   |Q| / max(P, 5 % P_st) of the published forces;
 - wheel unloading (P_st - P) / P_st per wheel (Zhang et al. 2010 eq. 13; one-sided): under
   ``filtered`` of the model's 20 Hz low-passed P, its largest value since the previous
