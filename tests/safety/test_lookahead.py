@@ -58,10 +58,33 @@ def test_a_higher_pga_never_gives_a_higher_target(lookahead):
     assert targets[0] > 0.0 and targets[-1] < targets[0]
 
 
+def test_probe_order_holds_every_what_if_the_search_asks_for():
+    """Whatever speed is the highest safe one, every candidate the bisection asks for is in
+    the order the parallel search hands its workers, each once, the first two the ends."""
+    from tstbi_ros.safety.lookahead import probe_order, search
+
+    for n in range(1, 10):
+        order = probe_order(n)
+        assert sorted(order) == list(range(n)) and order[:2] == [0, n - 1][: min(n, 2)]
+        for k in range(n + 1):  # candidates k.. safe (k = n: none)
+            asked: list[int] = []
+
+            def safe(i: int, asked=asked, k=k) -> bool:
+                asked.append(i)
+                return i >= k
+
+            search(list(range(n, 0, -1)), safe, 1.0, None)
+            # each in the order before the next it asks for: run ahead in this order, the
+            # workers are at most a level of the bisection ahead of the search
+            at = [order.index(i) for i in dict.fromkeys(asked)]  # (the search asks again)
+            assert at == sorted(at)
+
+
 def test_parallel_what_ifs_answer_as_the_serial_search(lookahead):
-    """Every candidate at once on a local pool of worker processes, and on a dask.distributed
-    cluster (a LocalCluster on loopback) by the same code path: the serial search's target,
-    and each what-if's peaks equal to the serial run of that speed."""
+    """The what-ifs on a local pool of worker processes, and on a dask.distributed cluster (a
+    LocalCluster on loopback) by the same code path: the serial search's target, every
+    what-if the serial search ran among those run (the workers also run ahead), and each
+    what-if's peaks equal to the serial run of that speed."""
     from distributed import LocalCluster
 
     from tstbi_ros.safety.lookahead import ParallelLookahead
@@ -78,10 +101,11 @@ def test_parallel_what_ifs_answer_as_the_serial_search(lookahead):
     finally:
         pool.close()
     assert target == serial_target
-    assert len(tried) == 6  # 260, 220, ..., 60 km/h: all at once
-    for w in tried:
-        if round(w.speed_mps, 6) in by_speed:
-            assert w.peak_ratios == by_speed[round(w.speed_mps, 6)].peak_ratios
+    ran = {round(w.speed_mps, 6): w for w in tried}
+    assert set(by_speed) <= set(ran) and len(ran) <= 6  # 260, 220, ..., 60 km/h
+    for v, w in ran.items():
+        if v in by_speed:
+            assert w.peak_ratios == by_speed[v].peak_ratios
     with LocalCluster(
         n_workers=2,
         threads_per_worker=1,
@@ -96,4 +120,8 @@ def test_parallel_what_ifs_answer_as_the_serial_search(lookahead):
         finally:
             remote.close()
     assert target_d == serial_target
-    assert [w.peak_ratios for w in tried_d] == [w.peak_ratios for w in tried]
+    for w in tried_d:
+        v = round(w.speed_mps, 6)
+        if v in ran:
+            assert w.peak_ratios == ran[v].peak_ratios
+    assert set(by_speed) <= {round(w.speed_mps, 6) for w in tried_d}

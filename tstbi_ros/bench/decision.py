@@ -15,8 +15,10 @@ and on the early-warning scenario, ``runs`` times each, and reads each run's bag
   ``within_limits`` (every one below 1) for the early-warning runs;
 - ``advisories``: the restrictive advisories, with their model times.
 
-The JSON is ``{"demo": [run, ...], "early_warning": [run, ...], "max": {...}}``: ``max``
-gives, per scenario, the largest ``time_to_target_s`` and peak ratio over the runs.
+The JSON is ``{"demo": [run, ...], "early_warning": [run, ...], "max_time_to_target_s": ...,
+"early_warning_within_limits": "k/N", "max": {...}}``: ``max_time_to_target_s`` is the demo's
+largest over its runs (null when a run had none), ``max`` gives per scenario the largest
+``time_to_target_s`` and peak ratio over the runs.
 """
 
 from __future__ import annotations
@@ -125,9 +127,10 @@ def run_decision_bench(as_json: bool = False, runs: int = 5) -> int:
         }
         for key in ("demo", "early_warning")
     }
-    out["max"]["early_warning"]["within_limits_runs"] = sum(
-        bool(r.get("within_limits")) for r in out["early_warning"]
-    )
+    within = sum(bool(r.get("within_limits")) for r in out["early_warning"])
+    out["max"]["early_warning"]["within_limits_runs"] = within
+    out["max_time_to_target_s"] = out["max"]["demo"]["time_to_target_s"]
+    out["early_warning_within_limits"] = f"{within}/{len(out['early_warning'])}"
     if as_json:
         print(jsonout.dumps(out))
     else:

@@ -201,6 +201,25 @@ def candidate_speeds(cfg: Lookahead, speed_mps: float) -> list[float]:
     return cands
 
 
+def probe_order(n: int) -> list[int]:
+    """Indices of ``n`` descending candidates in the order :func:`search` may ask for them:
+    the highest, the lowest, then the bisection's midpoints level by level (both outcomes of
+    each probe), so that a worker that runs ahead runs what is likely needed next."""
+    order = [0, n - 1] if n > 1 else list(range(n))
+    spans = [(0, n - 1)]  # the search's (lo, hi): cands[hi] safe, cands[lo - 1] not
+    while spans:
+        nxt = []
+        for lo, hi in spans:
+            if lo >= hi:
+                continue
+            mid = (lo + hi) // 2
+            if mid not in order:
+                order.append(mid)
+            nxt += [(lo, mid), (mid + 1, hi)]
+        spans = nxt
+    return order
+
+
 def search(cands: list[float], safe, speed_mps: float, current: WhatIf | None) -> float:
     """The target among ``cands`` (descending) by ``safe(i)``: the highest if safe, none (0) if
     the lowest is not, else bisection between them (the premise: a speed safe under the
@@ -469,18 +488,50 @@ class ParallelLookahead:
     def target_speed(
         self, records: StationRecords, t_now_s: float, front_m: float, speed_mps: float
     ) -> tuple[float, list[WhatIf]]:
+        """The serial search's answer, its what-ifs run concurrently: each worker is kept busy
+        with the what-if the search needs now and then the ones it may need next
+        (:func:`probe_order`), and the answer is given as soon as the search has what it needs
+        (with as many workers as candidates: every one at once, the time of the slowest; with
+        one: the serial search's what-ifs only). What-ifs not yet started are cancelled."""
         cands = candidate_speeds(self.cfg, speed_mps)
         approaching = front_m < -self.cfg.approach_lead_m
         data = records
         if self.client is not None:  # sent to the cluster once per search, not per what-if
             data = self.client.scatter(records, broadcast=True)
-        jobs = [self._submit(data, t_now_s, front_m, v, speed_mps) for v in cands]
-        current_job = (
-            self._submit(data, t_now_s, front_m, speed_mps, speed_mps) if approaching else None
-        )
-        runs = [j.result() for j in jobs]
-        current = replace(current_job.result(), current=True) if current_job else None
-        target = search(cands, lambda i: runs[i].safe, speed_mps, current)
+        jobs: dict[int, Any] = {}  # candidate index (-1: the current speed) -> future
+        order = ([-1] if approaching else []) + probe_order(len(cands))
+
+        def submit(i: int) -> None:
+            if i not in jobs:
+                v = speed_mps if i < 0 else cands[i]
+                jobs[i] = self._submit(data, t_now_s, front_m, v, speed_mps)
+
+        def fill() -> None:  # the free workers take the next likely what-ifs
+            busy = sum(not f.done() for f in jobs.values())
+            for i in order:
+                if busy >= self.workers:
+                    break
+                if i not in jobs:
+                    submit(i)
+                    busy += 1
+
+        def result(i: int) -> WhatIf:
+            submit(i)
+            fill()
+            return jobs[i].result()
+
+        try:
+            current = replace(result(-1), current=True) if approaching else None
+            target = search(cands, lambda i: result(i).safe, speed_mps, current)
+        finally:  # (a finished dask future is released by cancel: kept)
+            for f in jobs.values():
+                if not f.done():
+                    f.cancel()
+        runs = [
+            f.result()
+            for i, f in sorted(jobs.items())
+            if i >= 0 and f.done() and not f.cancelled() and f.exception() is None
+        ]
         return target, ([current] if current else []) + runs
 
     def close(self) -> None:
