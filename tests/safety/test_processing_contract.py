@@ -64,3 +64,30 @@ def test_a_climbing_wheel_stops_the_train_and_says_why():
     states = m.update(_sample(climbing=1))
     stop = [c for c in index_conditions(states, load_policy()) if "climbing" in c.reason]
     assert stop and stop[0].level == 3, stop
+
+
+def test_ratios_alone_are_the_updates_ratios():
+    """What a what-if reads (``ratios``, no reliability) is what ``update`` gives, index by
+    index, over a run of varied samples (a climbing wheel among them; the car-body indices
+    low-passed by the monitor itself)."""
+    rng = np.random.default_rng(3)
+    full, light = (SafetyMonitor(load_limit_set(), 480.0, 25.0) for _ in range(2))
+    names = [ix.name for ix in load_limit_set().indices]
+    for k in range(200):
+        base = _sample(climbing=int(k == 50))
+        ev = dataclasses.replace(
+            base.evaluated,
+            derailment_factor_peak=rng.uniform(0, 1.2, 8),
+            wheel_unloading_peak=rng.uniform(-0.5, 0.9, 8),
+            wheelset_lateral_force_peak_n=rng.uniform(0, 6e4, 4),
+        )
+        s = dataclasses.replace(
+            base,
+            t_s=0.005 * k,
+            chainage_m=0.4 * k,
+            carbody_y_mps2=rng.normal(0, 1, 1),
+            carbody_z_mps2=rng.normal(0, 1, 1),
+            evaluated=ev,
+        )
+        want = {st.name: st.ratio for st in full.update(s)}
+        assert light.ratios(s, names) == pytest.approx(want, rel=1e-12), k

@@ -274,8 +274,7 @@ class SafetyMonitor:
         ws = channel // 2
         return ws // per_car, ws, channel % 2
 
-    def update(self, s: ResponseSample) -> list[IndexState]:
-        """Evaluate one (trusted: see :meth:`ResponseSample.problem`) sample."""
+    def _accept(self, s: ResponseSample) -> None:
         if self._shape is None:
             self._start(s)
         elif self._shape != (s.p_n.size, s.n_cars):
@@ -283,22 +282,45 @@ class SafetyMonitor:
         problem = self.processing_problem(s)
         if problem:
             raise ValueError(problem)
+
+    def _magnitude(self, ix, s: ResponseSample) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(signed value, magnitude compared with the limit, climbing wheels) of one index at
+        one sample, per channel; advances the index's sample-rule evaluator."""
+        name = ix.name
+        lim = self._limit[name]
+        climbing = np.zeros(lim.size, bool)
+        if ix.rule in MODEL_RULES:
+            ev, extreme = self._model_evaluated(name, s)
+            mag = extreme.copy()
+            if name == "derailment_factor":  # a climbing wheel is at its limit at least
+                climbing = s.evaluated.climbing != 0
+                mag[climbing] = np.maximum(mag[climbing], lim[climbing])
+        else:
+            ev = self._eval[name].update(s.t_s, s.chainage_m, self._signal(name, s))
+            mag = np.abs(ev) if _TWO_SIDED[name] else ev
+        return ev, mag, climbing
+
+    def ratios(self, s: ResponseSample, names) -> dict[str, float]:
+        """Each of the ``names`` indices' worst ratio to its limit at this sample, as
+        :meth:`update` gives it, without the reliability and the expected extreme (what a
+        what-if needs: a tenth of the cost). Do not mix with :meth:`update` on one monitor."""
+        self._accept(s)
+        return {
+            ix.name: float(np.max(self._magnitude(ix, s)[1] / self._limit[ix.name]))
+            for ix in self.limits.indices
+            if ix.name in names
+        }
+
+    def update(self, s: ResponseSample) -> list[IndexState]:
+        """Evaluate one (trusted: see :meth:`ResponseSample.problem`) sample."""
+        self._accept(s)
         remaining = self.remaining_s(s.chainage_m, s.speed_mps)
         out = []
         for ix in self.limits.indices:
             name = ix.name
             two = _TWO_SIDED[name]
             lim = self._limit[name]
-            climbing = np.zeros(lim.size, bool)
-            if ix.rule in MODEL_RULES:
-                ev, extreme = self._model_evaluated(name, s)
-                mag = extreme.copy()
-                if name == "derailment_factor":  # a climbing wheel is at its limit at least
-                    climbing = s.evaluated.climbing != 0
-                    mag[climbing] = np.maximum(mag[climbing], lim[climbing])
-            else:
-                ev = self._eval[name].update(s.t_s, s.chainage_m, self._signal(name, s))
-                mag = np.abs(ev) if two else ev
+            ev, mag, climbing = self._magnitude(ix, s)
             fp = self._fp[name]
             fp.update(s.t_s, ev)
             ratios = mag / lim

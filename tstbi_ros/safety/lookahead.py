@@ -70,6 +70,20 @@ class SpeedLookahead:
         self.bridge_end = s.bridge_end_m
         self.p_static = consist.static_wheel_loads()
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels now (a few steps of the model at rest): the first what-if
+        of a process would otherwise take ~0.4 s more, after the alert."""
+        v = 1.0
+        sim = Simulation(
+            self.modal, self.consist, TrainPath(-5.0, np.array([0.0]), np.array([v])),
+            self.irr, None, self.dt,
+        )  # fmt: skip
+        monitor = SafetyMonitor(self.limits, self.bridge_end, -self.consist.axle_offsets_m[-1])
+        for o in sim.advance(2 * self.every, self.every):
+            names = [ix.name for ix in self.limits.indices]
+            sample = ResponseSample.from_step(o, v, self.consist.n_cars, self.p_static)
+            monitor.ratios(sample, names)
+
     def run(
         self,
         records: StationRecords,
@@ -127,14 +141,14 @@ class SpeedLookahead:
         except DivergedError:
             return WhatIf(speed_mps, dict.fromkeys(peaks, np.inf), False, 0.0)
         for o in outs:
-            states = monitor.update(
-                ResponseSample.from_step(o, path.speed(o.t_s), self.consist.n_cars, self.p_static)
+            ratios = monitor.ratios(
+                ResponseSample.from_step(o, path.speed(o.t_s), self.consist.n_cars, self.p_static),
+                peaks,
             )
             if o.t_s + t0 < t_count:
                 continue
-            for st in states:
-                if st.name in peaks:
-                    peaks[st.name] = max(peaks[st.name], st.ratio)
+            for name, r in ratios.items():
+                peaks[name] = max(peaks[name], r)
         safe = all(r < cfg.margin for r in peaks.values())
         return WhatIf(speed_mps, peaks, safe, time.perf_counter() - wall0)
 
@@ -334,13 +348,15 @@ def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
             level=setup.irregularity,
             seed=setup.irregularity_seed,
         )
-    return SpeedLookahead(
+    la = SpeedLookahead(
         modal,
         build_consist(list(setup.cars) if setup.cars else None),
         load_limit_set(setup.limit_set, setup.limits_file),
         load_policy(setup.policy_file).lookahead,
         irr,
     )
+    la.warm_up()
+    return la
 
 
 def _yield_priority(setup: LookaheadSetup) -> None:
