@@ -504,6 +504,7 @@ def _cmd_bench(ns: argparse.Namespace, extra: list[str]) -> int:
             seconds=ns.seconds,
             block_samples=ns.block_samples,
             lookahead=ns.lookahead,
+            lookahead_workers=ns.lookahead_workers,
         )
     if not ns.transport:
         from tstbi_ros.bench.model import run_model_bench
@@ -766,6 +767,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("process", "blocking", "none"),
         default="process",
         help="--pipeline: the safety node's look-ahead mode",
+    )
+    p.add_argument(
+        "--lookahead-workers",
+        type=int,
+        default=0,
+        help="--pipeline: the safety node's lookahead_workers (0: its default, the cores "
+        "left; 2 or more: the parallel pool)",
     )
     p.add_argument(
         "--block-samples",

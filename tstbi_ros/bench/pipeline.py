@@ -33,12 +33,16 @@ def run_pipeline_bench(
     seconds: float | None = None,
     block_samples: int = 1,
     lookahead: str = "process",
+    lookahead_workers: int = 0,
 ) -> int:
     """Two runs: ground_motion -> simulator -> subscriber (the simulator's latency), then
-    the same with the safety node (its decisions, and its look-ahead competing for the CPU)."""
+    the same with the safety node (its decisions, and its look-ahead competing for the CPU;
+    ``lookahead_workers`` > 1: the parallel pool of that many processes)."""
     seconds = seconds or 20.0
     bare = _measure(seconds, block_samples, with_safety=False)
-    full = _measure(seconds, block_samples, with_safety=True, lookahead=lookahead)
+    full = _measure(
+        seconds, block_samples, with_safety=True, lookahead=lookahead, workers=lookahead_workers
+    )
     if as_json:
         print(jsonout.dumps({"simulator": bare, "with_safety": full}))
         return 0
@@ -52,7 +56,8 @@ def run_pipeline_bench(
             f"block published -> response published: p50 {bare['latency_p50_ms']:.2f} ms, "
             f"p99 {bare['latency_p99_ms']:.2f} ms, max {bare['latency_max_ms']:.2f} ms"
         )
-    print(f"with the safety node (look-ahead {lookahead}):")
+    pool = f", {lookahead_workers} workers" if lookahead_workers else ""
+    print(f"with the safety node (look-ahead {lookahead}{pool}):")
     if full["measured"]:
         print(
             f"  block published -> response published: p50 {full['latency_p50_ms']:.2f} ms, "
@@ -81,7 +86,11 @@ def run_pipeline_bench(
 
 
 def _measure(
-    seconds: float, block_samples: int, with_safety: bool, lookahead: str = "process"
+    seconds: float,
+    block_samples: int,
+    with_safety: bool,
+    lookahead: str = "process",
+    workers: int = 0,
 ) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -157,6 +166,8 @@ def _measure(
                 f"scenario:={json.dumps(str(scenario))}",
                 "-p",
                 f"lookahead_mode:={lookahead}",
+                "-p",
+                f"lookahead_workers:={workers}",
             ]
             procs.append(
                 subprocess.Popen(
@@ -205,7 +216,7 @@ def _measure(
     stations = sorted({sid for sid, _ in published})
     fs = 200.0
 
-    def latencies(events) -> np.ndarray:
+    def latencies(events, times=None) -> np.ndarray:
         out = []
         for t, stamp, *_ in events:
             if not np.isfinite(t):
@@ -215,6 +226,8 @@ def _measure(
             sent = [published.get((sid, first)) for sid in stations]
             if all(x is not None for x in sent):
                 out.append((stamp - max(sent)) * 1e-6)
+                if times is not None:
+                    times.append(t)
         return np.asarray(out)
 
     def stats(lat: np.ndarray, key: str) -> dict:
@@ -236,7 +249,9 @@ def _measure(
         return np.asarray(out)
 
     lat = latencies(responses)
-    dec = latencies(decisions)
+    dec_t: list[float] = []
+    dec = latencies(decisions, dec_t)
+    late = [round(t, 3) for t, x in zip(dec_t, dec, strict=True) if x > 20.0]
     own = own_share(decisions)
     adv = latencies(advisories)
     result = {
@@ -247,6 +262,8 @@ def _measure(
         **stats(lat, "latency"),
         "decisions": int(dec.size),
         **stats(dec, "decision_latency"),
+        "decisions_over_20ms": len(late),
+        "decisions_over_20ms_model_times_s": late[:40],  # where they were: start-up, alerts
         **stats(own, "response_to_decision"),
         "advisories": [
             {"model_time_s": t, "level": lv, "latency_ms": float(x)}
