@@ -174,6 +174,7 @@ class SafetyNode(Node):
             else None
         )
         self.lookahead = None
+        self._block_s = 0.0  # the newest accepted GroundMotion block's length (s)
         self.lookahead_answers = 0
         self.lookahead_last = (math.nan, math.nan)  # (wall time, target m/s) of the newest
         if self.limits and self.cfg.lookahead.enabled and p["lookahead_mode"] != "none":
@@ -345,12 +346,15 @@ class SafetyNode(Node):
 
     def _yield_to_simulator(self) -> None:
         """Hold the look-ahead's what-ifs while the simulator's responses lag the ground
-        motion by more than 15 ms of model time; release them below 5 ms."""
+        motion by more than 15 ms of model time beyond the newest block's own length (a block
+        of 50 ms is answered as a whole: its responses can only follow it); release them below
+        5 ms. (Counted from the newest sample alone, every block paused the what-ifs until its
+        responses were decided on: half the time at 10-sample blocks.)"""
         pause = getattr(self.lookahead, "pause", None)
         newest = self.records.newest_time_s()
         if pause is None or not math.isfinite(newest):
             return
-        lag = newest - self.decider.model_time
+        lag = newest - self.decider.model_time - self._block_s
         if lag > 0.015:
             pause.set()
         elif lag < 0.005:
@@ -378,6 +382,8 @@ class SafetyNode(Node):
                 t0 = msg.first_sample_time.sec + 1e-9 * msg.first_sample_time.nanosec
                 self.epoch_s[sid] = t0 - int(msg.first_sample_index) / self.records.fs
             newest = (int(msg.first_sample_index) + len(msg.accel_y)) / self.records.fs
+            if offer.accepted:
+                self._block_s = len(msg.accel_y) / self.records.fs
             self.decider.ground(sid, offer.accepted, bool(msg.end_of_stream), self._now(newest))
             self._yield_to_simulator()
 
