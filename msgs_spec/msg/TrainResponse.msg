@@ -13,7 +13,7 @@ uint8 STATUS_DIVERGED=2  # the state went non-finite or unbounded; the values ar
 uint8 CONTACT_TREAD=0    # tread contact only
 uint8 CONTACT_FLANGE=1   # tread and flange in contact
 uint8 CONTACT_LOST=2     # wheel separated from the rail (P = 0)
-uint8 CONTACT_LOST_FLANGE=3  # tread separated (P = 0) with the flange against the rail: climbing
+uint8 CONTACT_LOST_FLANGE=3  # tread separated (P = 0) with the flange against the rail
 
 std_msgs/Header header                      # stamp: publication time
 string train_id                             # train the response belongs to
@@ -41,8 +41,8 @@ float64[] wheel_unloading_lp                # (P_st - P_lp) / P_st per wheel at 
 float64[] wheel_unloading_lp_peak           # its max per wheel since the last response
 float64[] wheelset_lateral_force_2m_n       # H_2m per wheelset at model_time_s (N)
 float64[] wheelset_lateral_force_2m_peak_n  # max |H_2m| per wheelset since the last response (N)
-uint8[] wheel_climbing                      # 1: the wheel had P under the floor with its flange
-                                            # in contact since the last response
+uint8[] wheel_climbing                      # 1: the wheel's low-passed P was under the floor
+                                            # with its flange in contact since the last response
 float64[] carbody_accel_lateral_mps2        # car-body lateral acceleration per car (m/s^2)
 float64[] carbody_accel_vertical_mps2       # car-body vertical acceleration per car (m/s^2)
 float64[] girder_midspan_disp_vertical_m    # girder mid-span vertical displacement per span (m)
