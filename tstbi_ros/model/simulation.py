@@ -146,7 +146,7 @@ class TrainPath:
 # The coupled system's time step (s). Zhai's explicit scheme with the implicit local track and
 # Hertz contact: at 1 ms every evaluated peak of the reference crossing is within 0.13 % of its
 # quarter step, within 0.12 % of 0.2 ms at 200-350 km/h and 0.3 g, and the flange-climbing flag
-# (on the low-passed load, model/measurement.py) agrees; 16 x real time on one core
+# (on the low-passed load, model/measurement.py) agrees; 11-16 x real time on one core
 # (`tstbi bench`, `tstbi bench --dt 2e-4` for the finer step). It must divide the ground-motion
 # sample interval (5 ms at the published 200 Hz).
 DEFAULT_DT_S = 1.0e-3
