@@ -15,3 +15,7 @@ try:
     __version__ = version("tstbi_ros")  # pyproject.toml is the one source
 except PackageNotFoundError:  # a source tree that is not installed
     __version__ = "unknown"
+
+from tstbi_ros.numba_cache import use_kernel_cache
+
+use_kernel_cache()  # before any module with compiled kernels is imported

@@ -15,6 +15,7 @@ from tstbi_ros.model.modal import ModalStructure, build_modal
 from tstbi_ros.model.params import load_bridge, load_track
 from tstbi_ros.model.params import replace as params_replace
 from tstbi_ros.model.structure import build_structure
+from tstbi_ros.numba_cache import cache_root
 
 _MODAL_CACHE: dict[tuple, ModalStructure] = {}
 
@@ -26,7 +27,6 @@ def _modal_cache_file(
     hashes the files, the modules that build the basis and the numpy/scipy versions, so a
     change to any of them builds anew."""
     import hashlib
-    import os
 
     import scipy
 
@@ -44,11 +44,7 @@ def _modal_cache_file(
     h.update(f"{np.__version__} {scipy.__version__}".encode())
     if approach_length_m is not None:
         h.update(f"approach {approach_length_m!r}".encode())
-    root = (
-        os.environ.get("TSTBI_CACHE_DIR")
-        or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tstbi_ros"
-    )
-    return Path(root) / f"modal-{h.hexdigest()[:24]}.pickle"
+    return cache_root() / f"modal-{h.hexdigest()[:24]}.pickle"
 
 
 def default_modal(
