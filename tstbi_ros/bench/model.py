@@ -157,6 +157,8 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
     disp, vel = np.zeros((4, n_ws)), np.zeros((4, n_ws))
     on_bridge, off = np.zeros(n_ws, bool), np.zeros(n_ws, bool)
     phi_w = np.zeros((4, n_ws, sim._packed_shapes.shape[3]))
+    work = np.zeros((4, sim._packed_shapes.shape[3]))  # the kernels' packed work arrays
+    work2 = np.zeros_like(work)
     irr_out = np.zeros((6, n_ws))
     ws_x = sim.X.ravel()[sim._ws_flat]
     ws_v = sim.V.ravel()[sim._ws_flat]
@@ -190,6 +192,7 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
                     sim.qd,
                     sim._c,
                     sim._w2,
+                    work,
                     qdd,
                 ),
                 zhai_predict(
@@ -212,6 +215,8 @@ def cost_split(n_calls: int = 3000) -> dict[str, float]:
                 sim._infl,
                 sim.q,
                 sim.qd,
+                work,
+                work2,
                 ug,
                 ug,
                 phi_w,

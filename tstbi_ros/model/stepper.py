@@ -65,6 +65,8 @@ def _wheel_kinematics(
     infl,
     q,
     qd,
+    qp,
+    qdp,
     ug,
     vg,
     phi_w,
@@ -75,13 +77,11 @@ def _wheel_kinematics(
 ):
     """Rail displacement/velocity under every wheel (left z, left y, right z, right y) from
     the modes and the quasi-static support influence, and the wheels' modal rows phi_w
-    (packed: per component the modes ``mode_index[c, :n_sig[c]]`` that take part in it).
-    Beyond the model the rail moves with the ground at its abutment."""
+    (packed: per component the modes ``mode_index[c, :n_sig[c]]`` that take part in it; qp,
+    qdp (4, n_max) the caller's work arrays for q and qd so packed). Beyond the model the rail
+    moves with the ground at its abutment."""
     n_g = ug.size
-    n_max = shapes.shape[3]
-    qp = np.empty((4, n_max))  # q and qd packed per component: the loops below vectorise
-    qdp = np.empty((4, n_max))
-    for c in range(4):
+    for c in range(4):  # q and qd packed per component: the loops below vectorise
         for k in range(n_sig[c]):
             qp[c, k] = q[mode_index[c, k]]
             qdp[c, k] = qd[mode_index[c, k]]
@@ -131,10 +131,11 @@ def _wheel_kinematics(
 
 @nb.njit(cache=True, nogil=True, fastmath=True)
 def _packed_modal_accelerations(
-    rows, mode_index, n_sig, p, q_lat, participation, ag, q, qd, two_zeta_omega, omega2, out
+    rows, mode_index, n_sig, p, q_lat, participation, ag, q, qd, two_zeta_omega, omega2, gen, out
 ) -> None:
     """``kernels.modal_accelerations`` on packed wheel rows (see :func:`pack_rail_modes`):
-    each wheel force acts on the modes that take part in its component."""
+    each wheel force acts on the modes that take part in its component (``gen`` (4, n_max):
+    the caller's work array for the packed generalised forces)."""
     n_modes = q.size
     n_ws = rows.shape[1]
     for k in range(n_modes):
@@ -142,7 +143,7 @@ def _packed_modal_accelerations(
         for g in range(ag.size):
             acc -= participation[k, g] * ag[g]
         out[k] = acc
-    gen = np.zeros((4, rows.shape[2]))  # generalised forces, packed per component
+    gen[:] = 0.0
     for w in range(n_ws):
         force = (p[2 * w], q_lat[2 * w], p[2 * w + 1], q_lat[2 * w + 1])  # lz, ly, rz, ry
         for c in range(4):
@@ -330,6 +331,9 @@ def advance_steps(
     n_ws = axle_offsets.size
     n_modes = q.size
     phi_w = np.zeros((4, n_ws, shapes.shape[3]))
+    qp = np.empty((4, shapes.shape[3]))  # packed modal work arrays, once per call
+    qdp = np.empty((4, shapes.shape[3]))
+    gen = np.empty((4, shapes.shape[3]))
     disp = np.zeros((4, n_ws))
     vel = np.zeros((4, n_ws))
     on_bridge = np.zeros(n_ws, np.bool_)
@@ -383,6 +387,8 @@ def advance_steps(
             infl,
             q,
             qd,
+            qp,
+            qdp,
             ug,
             vg,
             phi_w,
@@ -426,7 +432,7 @@ def advance_steps(
         vehicle_accelerations(X, V, K, C, M, G, fw, ws_index, A)
         _packed_modal_accelerations(
             phi_w, mode_index, n_sig, p, qlat, participation, ag, q, qd, two_zeta_omega, omega2,
-            qdd,
+            gen, qdd,
         )  # fmt: skip
         done = step + 1
         finite = True

@@ -79,8 +79,8 @@ class SpeedLookahead:
             self.irr, None, self.dt,
         )  # fmt: skip
         monitor = SafetyMonitor(self.limits, self.bridge_end, -self.consist.axle_offsets_m[-1])
+        names = [ix.name for ix in self.limits.indices]
         for o in sim.advance(2 * self.every, self.every):
-            names = [ix.name for ix in self.limits.indices]
             sample = ResponseSample.from_step(o, v, self.consist.n_cars, self.p_static)
             monitor.ratios(sample, names)
 
