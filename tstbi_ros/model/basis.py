@@ -21,7 +21,10 @@ _MODAL_CACHE: dict[tuple, ModalStructure] = {}
 
 
 def _modal_cache_file(
-    bridge_file: str | None, track_file: str | None, approach_length_m: float | None = None
+    bridge_file: str | None,
+    track_file: str | None,
+    approach_length_m: float | None = None,
+    pier_height_m: float | None = None,
 ) -> Path:
     """Where the modal basis of these parameter files is kept between processes: the key
     hashes the files, the modules that build the basis and the numpy/scipy versions, so a
@@ -44,6 +47,8 @@ def _modal_cache_file(
     h.update(f"{np.__version__} {scipy.__version__}".encode())
     if approach_length_m is not None:
         h.update(f"approach {approach_length_m!r}".encode())
+    if pier_height_m is not None:
+        h.update(f"pier height {pier_height_m!r}".encode())
     return cache_root() / f"modal-{h.hexdigest()[:24]}.pickle"
 
 
@@ -51,17 +56,19 @@ def default_modal(
     bridge_file: str | None = None,
     track_file: str | None = None,
     approach_length_m: float | None = None,
+    pier_height_m: float | None = None,
 ) -> ModalStructure:
     """The modal structure of a bridge and track, cached per process and on disk (building
     it takes ~13 s; every node and benchmark process needs it). ``approach_length_m``
     replaces the bridge file's length of slab track on the subgrade at each end (a train
-    that approaches from afar: 1.8 km builds in ~60 s, with the same modes below 80 Hz)."""
+    that approaches from afar: 1.8 km builds in ~60 s, with the same modes below 80 Hz).
+    ``pier_height_m`` replaces the piers' height (the random-vibration sweeps)."""
     import pickle
 
-    key = (bridge_file, track_file, approach_length_m)
+    key = (bridge_file, track_file, approach_length_m, pier_height_m)
     if key in _MODAL_CACHE:
         return _MODAL_CACHE[key]
-    cache = _modal_cache_file(bridge_file, track_file, approach_length_m)
+    cache = _modal_cache_file(bridge_file, track_file, approach_length_m, pier_height_m)
     modal = None
     if cache.is_file():
         try:
@@ -79,6 +86,12 @@ def default_modal(
                 )
             bridge = params_replace(
                 bridge, layout=params_replace(bridge.layout, approach_length_m=approach_length_m)
+            )
+        if pier_height_m is not None:
+            if not (math.isfinite(pier_height_m) and 2.0 <= pier_height_m <= 200.0):
+                raise DataFileError(f"pier_height_m = {pier_height_m} m: 2-200 m expected")
+            bridge = params_replace(
+                bridge, pier=params_replace(bridge.pier, height_m=float(pier_height_m))
             )
         from tstbi_ros.progress import bar
 
