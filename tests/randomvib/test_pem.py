@@ -1,0 +1,159 @@
+"""PEM: its Monte Carlo check, the first-passage formula, the trends the paper reports, and
+the sweeps on local processes and on a dask cluster alike."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import replace
+from itertools import pairwise
+
+import numpy as np
+import pytest
+
+from tests.conftest import tstbi
+from tstbi_ros.randomvib.montecarlo import QUICK_CASE, check_monte_carlo
+from tstbi_ros.randomvib.pem import PemCase, channel_reliability, run_pem
+from tstbi_ros.randomvib.sweep import (
+    case_row,
+    plot_sweep,
+    run_sweep,
+    sweep_cases,
+    sweep_executor,
+    write_csv,
+)
+
+SHORT = replace(QUICK_CASE, seconds=3.0)
+
+
+def test_pem_agrees_with_monte_carlo_on_the_same_linear_model():
+    res = check_monte_carlo(quick=True)
+    assert res.passed, res.summary()
+    assert res.max_rel_err <= 5 * res.sampling_rel_err
+    assert abs(res.mean_rel_err) <= res.sampling_rel_err
+    assert res.paths >= 200
+
+
+def test_the_check_command_prints_its_error_and_sampling_error():
+    out = tstbi("pem", "--check-mc", "--quick", "--json", timeout=300, check=True)
+    doc = json.loads(out.stdout)
+    assert doc["passed"] is True
+    assert 0 < doc["max_rel_err"] <= doc["allowed_rel_err"]
+    assert doc["sampling_rel_err"] == pytest.approx(1 / math.sqrt(2 * doc["paths"]))
+
+
+def test_first_passage_of_a_stationary_channel_is_vanmarckes_formula():
+    """Constant sigma, nu0 and q: R = A exp(-nu_b T) with A = 1 - exp(-r^2 / 2) (two-sided)."""
+    t = np.linspace(0.0, 5.0, 501)
+    sigma, f0, q, barrier = 1.0, 2.0, 0.3, 3.0
+    w0 = 2 * np.pi * f0
+    l0 = sigma**2
+    l2 = w0**2 * l0
+    l1 = math.sqrt((1 - q**2) * l0 * l2)
+    mom = np.tile([l0, l1, l2], (t.size, 1))
+    r = barrier / sigma
+    c = math.sqrt(math.pi / 2)
+    nu = f0 * math.exp(-r * r / 2) * (1 - math.exp(-c * q**1.2 * r)) / (1 - math.exp(-r * r / 2))
+    expected = (1 - math.exp(-r * r / 2)) * math.exp(-2 * nu * 5.0)
+    assert channel_reliability(mom, t, barrier, True) == pytest.approx(expected, rel=1e-6)
+
+
+def test_reliability_falls_with_the_earthquake():
+    """The paper's trend (Zeng et al. 2015 figs. 15-18): each index's reliability does not rise
+    with the lateral PGA, and the car-body lateral acceleration's falls."""
+    rel = [run_pem(replace(SHORT, pga_g=g)).reliability for g in (0.0, 0.1, 0.2, 0.3)]
+    for index in rel[0]:
+        for kind in rel[0][index]:
+            values = [r[index][kind] for r in rel]
+            assert all(b <= a + 1e-9 for a, b in pairwise(values)), (index, kind, values)
+    assert (
+        rel[-1]["carbody_accel_lateral"]["motor"] < 0.9 * rel[0]["carbody_accel_lateral"]["motor"]
+    )
+
+
+def test_the_spectra_show_the_bridge_and_the_car_body():
+    """Zeng et al. 2015 sec. 5.2 (300 km/h, site II, 0.15 g): girder mid-span acceleration
+    dominated by the bridge's first vertical and lateral modes (5.34 and 3.07 Hz there), the
+    car body's vertical by its bounce near 0.9 Hz from the irregularities."""
+    spectra = run_pem(SHORT).spectra
+    assert 5.0 <= spectra["girder_vertical"]["dominant_hz"] <= 6.0
+    assert 2.8 <= spectra["girder_lateral"]["dominant_hz"] <= 3.3
+    assert 0.7 <= spectra["motor_carbody_vertical"]["irregularity_dominant_hz"] <= 1.1
+    assert 2.8 <= spectra["motor_carbody_lateral"]["earthquake_dominant_hz"] <= 3.3
+
+
+def test_a_sweep_runs_the_same_on_local_processes_and_on_a_dask_cluster(tmp_path):
+    from distributed import LocalCluster
+
+    base = replace(
+        QUICK_CASE, seconds=0.4, irregularity_bins=4, ground_bins=4, ground_dense_bins=2
+    )
+    cases = sweep_cases("pga", base)[:3]
+    with sweep_executor(2) as ex:
+        local = run_sweep(cases, ex)
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster,
+        sweep_executor(0, cluster.scheduler_address) as ex,
+    ):
+        remote = run_sweep(cases, ex)
+    drop = {"seconds_run"}
+    strip = [{k: v for k, v in r.items() if k not in drop} for r in local]
+    assert strip == [{k: v for k, v in r.items() if k not in drop} for r in remote]
+    assert [r["pga_g"] for r in local] == [0.0, 0.05, 0.10]
+    assert (
+        case_row(cases[1])["R_carbody_accel_lateral_motor"]
+        == local[1]["R_carbody_accel_lateral_motor"]
+    )
+    write_csv(local, tmp_path / "sweep.csv")
+    with open(tmp_path / "sweep.csv") as f:
+        assert [float(r["pga_g"]) for r in csv.DictReader(f)] == [0.0, 0.05, 0.10]
+    for png in plot_sweep("pga", local, tmp_path):
+        assert png.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_taller_piers_lower_the_bridge_and_the_reliability():
+    """Zeng et al. 2015 figs. 19-22: reliability falls with pier height (the lateral car-body
+    acceleration's most); the lateral girder frequency falls with it."""
+    short, tall = (run_pem(replace(SHORT, pier_height_m=h)) for h in (10.0, 40.0))
+    assert (
+        tall.spectra["girder_lateral"]["dominant_hz"]
+        < short.spectra["girder_lateral"]["dominant_hz"]
+    )
+    assert (
+        tall.reliability["carbody_accel_lateral"]["motor"]
+        <= short.reliability["carbody_accel_lateral"]["motor"]
+    )
+
+
+def test_a_bad_case_is_refused_with_its_value():
+    out = tstbi("pem", "--speed", "900", timeout=60)
+    assert out.returncode == 2
+    assert "--speed 900" in out.stderr
+    out = tstbi("pem", "--site", "IV", timeout=120)
+    assert out.returncode == 2 and "IV" in out.stderr
+    with pytest.raises(ValueError, match="pga"):
+        run_pem(PemCase(pga_g=float("nan")))
+
+
+@pytest.mark.slow
+def test_one_case_writes_its_spectra_and_sigmas(tmp_path):
+    out = tstbi("pem", "--cars", "motor,trailer", "--out", str(tmp_path), timeout=600, check=True)
+    assert "reliability wheelset_lateral_force" in out.stdout
+    doc = json.loads((tmp_path / "pem.json").read_text())
+    assert set(doc["reliability"]) == {
+        "carbody_accel_vertical",
+        "carbody_accel_lateral",
+        "wheelset_lateral_force",
+        "wheel_unloading",
+    }
+    spectra = np.load(tmp_path / "spectra.npz")
+    assert spectra["girder_vertical_psd"].shape == (
+        spectra["times_s"].size,
+        spectra["freq_hz"].size,
+    )
+    assert (tmp_path / "psd_girder_lateral.png").stat().st_size > 10_000
+    with open(tmp_path / "sigma.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[-1]["carbody_accel_lateral_sigma"]) > 0
