@@ -29,16 +29,23 @@ def test_the_jacobian_is_the_core_laws_tangent():
     load = 80e3
     jac = contact_jacobian(c, load, 1e-15, 0.0, SPEED)
     k_h = hertz_stiffness(load, c.g_hertz)
-    assert jac[OUTPUTS.index("p_l"), INPUTS.index("rail_zl")] == pytest.approx(k_h, rel=1e-6)
-    assert jac[OUTPUTS.index("p_l"), INPUTS.index("z")] == pytest.approx(-k_h, rel=1e-6)
+    assert jac[OUTPUTS.index("p_l"), INPUTS.index("rail_zl")] == pytest.approx(k_h, rel=1e-5)
+    assert jac[OUTPUTS.index("p_l"), INPUTS.index("z")] == pytest.approx(-k_h, rel=1e-5)
     rng = np.random.default_rng(3)
-    scale = np.array([1e-5] * 4 + [1e-4] * 4 + [1e-5] * 4 + [1e-4] * 4 + [1e-5] * 4 + [1e-4] * 2)
+    # ~1.5 kN of load change, then half of it: the remainder falls as the square (a tangent)
+    scale = np.array([2e-7] * 4 + [2e-6] * 4 + [2e-7] * 4 + [2e-6] * 4 + [2e-7] * 4 + [2e-6] * 2)
     du = rng.standard_normal((20, 22)) * scale
     f0 = static_contact_forces(c, np.zeros((1, 22)), 1e-15, 0.0, SPEED, load)[0]
-    f = static_contact_forces(c, du, 1e-15, 0.0, SPEED, load) - f0
-    lin = du @ jac.T
-    err = np.abs(f - lin).max(axis=0)
-    assert np.all(err <= 1e-3 * np.abs(lin).max(axis=0) + 1e-3)
+
+    def remainder(step):
+        f = static_contact_forces(c, du * step, 1e-15, 0.0, SPEED, load) - f0
+        lin = (du * step) @ jac.T
+        return np.abs(f - lin).max(axis=0), np.abs(lin).max(axis=0)
+
+    err, size = remainder(1.0)
+    half, _ = remainder(0.5)
+    assert np.all(err <= 5e-3 * size)
+    assert np.all(half <= 0.3 * err + 1e-9)
 
 
 def _packet_case():

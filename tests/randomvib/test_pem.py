@@ -44,7 +44,9 @@ def test_the_check_command_prints_its_error_and_sampling_error():
 
 
 def test_first_passage_of_a_stationary_channel_is_vanmarckes_formula():
-    """Constant sigma, nu0 and q: R = A exp(-nu_b T) with A = 1 - exp(-r^2 / 2) (two-sided)."""
+    """Constant sigma, nu0 and q: R = A exp(-2 nu_b T) for the barriers +-b (each crossed at
+    Vanmarcke's rate of one side), A = 1 - exp(-r^2 / 2); one-sided R = Phi(r) exp(-nu_b T)
+    with the single barrier's clump factor."""
     t = np.linspace(0.0, 5.0, 501)
     sigma, f0, q, barrier = 1.0, 2.0, 0.3, 3.0
     w0 = 2 * np.pi * f0
@@ -57,6 +59,11 @@ def test_first_passage_of_a_stationary_channel_is_vanmarckes_formula():
     nu = f0 * math.exp(-r * r / 2) * (1 - math.exp(-c * q**1.2 * r)) / (1 - math.exp(-r * r / 2))
     expected = (1 - math.exp(-r * r / 2)) * math.exp(-2 * nu * 5.0)
     assert channel_reliability(mom, t, barrier, True) == pytest.approx(expected, rel=1e-6)
+    c1 = math.sqrt(2 * math.pi)
+    nu1 = f0 * math.exp(-r * r / 2) * (1 - math.exp(-c1 * q**1.2 * r)) / (1 - math.exp(-r * r / 2))
+    phi = 0.5 * math.erfc(-r / math.sqrt(2))
+    one = phi * math.exp(-nu1 * 5.0)
+    assert channel_reliability(mom, t, barrier, False) == pytest.approx(one, rel=1e-6)
 
 
 def test_reliability_falls_with_the_earthquake():
@@ -133,8 +140,10 @@ def test_a_bad_case_is_refused_with_its_value():
     assert "--speed 900" in out.stderr
     out = tstbi("pem", "--site", "IV", timeout=120)
     assert out.returncode == 2 and "IV" in out.stderr
-    with pytest.raises(ValueError, match="pga"):
-        run_pem(PemCase(pga_g=float("nan")))
+    with pytest.raises(ValueError, match="pga_g = nan g"):
+        PemCase(pga_g=float("nan"))
+    with pytest.raises(ValueError, match="speed_kmh = -3"):
+        PemCase(speed_kmh=-3.0)
 
 
 @pytest.mark.slow

@@ -1,7 +1,8 @@
 """Random vibration of one crossing by the pseudo-excitation method (Zeng et al. 2015 sec. 4).
 
 A crossing (:class:`PemCase`): the train at constant speed from 5 m before the bridge until its
-last axle has left it, the track irregularities over the whole run, the earthquake starting as
+last axle has left it, the track irregularities over the whole run (faded in over the first
+30 m ahead of the train, as the core's track), the earthquake starting as
 the train enters the bridge (Zeng et al. 2015 sec. 5.1). Every pseudo-excitation runs through
 the linear model (:mod:`.linear_model`) at once; per response channel the kernel keeps the
 time-dependent variance sigma^2(t) = sum_k |y_k(t)|^2 and the first two spectral moments
@@ -14,8 +15,10 @@ moment, one-sided for the wheel-load reduction, two-sided for the rest):
 R = A exp(-int nu_b(t) dt) per channel, nu_b from sigma(t), nu0(t) = sqrt(l2 / l0) / 2 pi and
 q(t) = sqrt(1 - l1^2 / (l0 l2)); an index's reliability for a car is the product over its
 channels (independent: the conservative side), for a car kind the lowest of its cars. The
-responses are the linear model's raw ones (the paper's), not the standards' filtered
-evaluation, and their mean (the train's weight) is not in them: the barrier is the limit.
+reliabilities read the evaluated responses (the safety node's low-passes, see
+:func:`.linear_model.evaluation_filters`; no 2 m sliding mean); the spectra, the raw ones (the
+paper's). The responses' mean (the train's weight and its moving-load response) is not in them:
+the barrier is the limit.
 """
 
 from __future__ import annotations
@@ -67,6 +70,26 @@ class PemCase:
     ground_dense_bins: int = 40
     dt_s: float = DEFAULT_DT_S
     seconds: float | None = None  # None: until the last axle has left the bridge
+
+    def __post_init__(self) -> None:
+        def bad(name: str, unit: str, need: str) -> ValueError:
+            return ValueError(f"PEM case: {name} = {getattr(self, name)!r} {unit}: {need}")
+
+        if not (math.isfinite(self.speed_kmh) and 0.0 < self.speed_kmh <= 500.0):
+            raise bad("speed_kmh", "km/h", "a speed in (0, 500] is needed")
+        if not (math.isfinite(self.pga_g) and 0.0 <= self.pga_g <= 1.0):
+            raise bad("pga_g", "g", "a lateral PGA in [0, 1] is needed")
+        if self.pier_height_m is not None and not (
+            math.isfinite(self.pier_height_m) and 2.0 <= self.pier_height_m <= 200.0
+        ):
+            raise bad("pier_height_m", "m", "a pier height in [2, 200] is needed")
+        if not (math.isfinite(self.dt_s) and 0.0 < self.dt_s <= 5e-3):
+            raise bad("dt_s", "s", "a step in (0, 5 ms] is needed")
+        if self.seconds is not None and not (math.isfinite(self.seconds) and self.seconds > 0):
+            raise bad("seconds", "s", "a positive duration is needed")
+        for name in ("irregularity_bins", "ground_bins"):
+            if getattr(self, name) < 1:
+                raise bad(name, "bins", "at least one bin is needed")
 
     def describe(self) -> dict:
         return asdict(self)
@@ -197,7 +220,8 @@ def _limits(model: LinearModel) -> dict[str, np.ndarray]:
 def channel_reliability(
     moments: np.ndarray, times_s: np.ndarray, barrier: float, two_sided: bool
 ) -> float:
-    """R = A exp(-int nu_b dt) for one channel from its moments (n_times, 3)."""
+    """R = A exp(-int nu_b dt) for one channel from its moments (n_times, 3): zero mean, the
+    barrier at +-``barrier`` (two-sided) or at ``barrier`` (one-sided)."""
     l0, l1, l2 = moments[:, 0], moments[:, 1], moments[:, 2]
     rate = np.zeros(times_s.size)
     start = 1.0
@@ -209,7 +233,9 @@ def channel_reliability(
         q = math.sqrt(min(max(1.0 - l1[k] ** 2 / (l0[k] * l2[k]), 0.0), 1.0))
         q = max(q, 0.05)
         r = barrier / sigma
-        rate[k] = vanmarcke_rate(r, nu0, q, two_sided)
+        # a two-sided barrier: crossings of +b and of -b (the mean is zero), each at the rate
+        # of one side of a double barrier
+        rate[k] = (2.0 if two_sided else 1.0) * vanmarcke_rate(r, nu0, q, two_sided)
         if k == 0:
             start = -math.expm1(-0.5 * r * r) if two_sided else 0.5 * math.erfc(-r / math.sqrt(2))
     integral = float(np.trapezoid(rate, times_s))
