@@ -17,7 +17,12 @@ from pathlib import Path
 
 _PACKAGE = Path(__file__).parent
 # every module that compiles with numba, and those whose compiled functions they call
-KERNEL_SOURCES = ("model/*.py", "safety/kernels.py", "groundmotion/spectra.py")
+KERNEL_SOURCES = (
+    "model/*.py",
+    "safety/kernels.py",
+    "groundmotion/spectra.py",
+    "randomvib/*.py",
+)
 
 
 def cache_root() -> Path:

@@ -61,26 +61,11 @@ def case_row(case: PemCase) -> dict:
     return row
 
 
-def _single_threaded() -> None:
-    """A worker runs one case on one core: its BLAS single-threaded (the cases are the
-    parallelism)."""
-    try:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scipy's stack
-        pass
-
-
-def _case_row_single(case: PemCase) -> dict:
-    _single_threaded()
-    return case_row(case)
-
-
 @contextmanager
 def sweep_executor(workers: int, scheduler: str = "") -> Iterator[cf.Executor]:
-    """A ``concurrent.futures`` executor: ``workers`` local processes (spawned), or the
-    executor of a dask.distributed client connected to ``scheduler``."""
+    """A ``concurrent.futures`` executor: ``workers`` local processes (spawned, their BLAS
+    single-threaded: the cases are the parallelism), or the executor of a dask.distributed
+    client connected to ``scheduler``."""
     if scheduler:
         from distributed import Client
 
@@ -100,7 +85,7 @@ def sweep_executor(workers: int, scheduler: str = "") -> Iterator[cf.Executor]:
 
 def run_sweep(cases: list[PemCase], executor: cf.Executor, progress=None) -> list[dict]:
     """Every case on the executor; rows in the cases' order. ``progress(1)`` after each."""
-    futures = {executor.submit(_case_row_single, c): i for i, c in enumerate(cases)}
+    futures = {executor.submit(case_row, c): i for i, c in enumerate(cases)}
     rows: list[dict | None] = [None] * len(cases)
     for f in cf.as_completed(futures):
         rows[futures[f]] = f.result()
