@@ -166,3 +166,28 @@ def test_one_case_writes_its_spectra_and_sigmas(tmp_path):
     with open(tmp_path / "sigma.csv") as f:
         rows = list(csv.DictReader(f))
     assert float(rows[-1]["carbody_accel_lateral_sigma"]) > 0
+
+
+def test_the_discrete_spectra_carry_the_processes_variance():
+    """The bins' sum A_k^2 is the spectrum's integral over the band (irregularities, ground);
+    the PGA scales the lateral S0 as its square, the vertical is 0.65 of the lateral."""
+    from scipy.integrate import quad
+
+    from tstbi_ros.model.irregularity import german_spectra
+    from tstbi_ros.randomvib import excitation as exc
+
+    g = german_spectra("low")
+    lo, hi = (2 * np.pi * c for c in exc.PAPER_BAND_CYCLES_PER_M)
+    for s, fn in zip(
+        exc.irregularity_spectra(48), (g.vertical, g.alignment, g.cross_level), strict=True
+    ):
+        exact = quad(fn, lo, hi, limit=200)[0]
+        assert s.variance == pytest.approx(exact, rel=0.02), s.kind
+    eq = exc.earthquake("II", 0.15)
+    lateral, vertical = exc.ground_spectra(eq)
+    exact = quad(eq.lateral.psd_per_hz, *exc.GROUND_BAND_HZ, limit=400)[0]
+    assert lateral.variance == pytest.approx(exact, rel=0.02)
+    assert vertical.variance == pytest.approx(0.65**2 * lateral.variance, rel=1e-12)
+    double = exc.ground_spectra(exc.earthquake("II", 0.30))[0]
+    assert double.variance == pytest.approx(4 * lateral.variance, rel=1e-12)
+    assert exc.earthquake("II", 0.30).lateral.s0 == pytest.approx(1456e-4, rel=1e-3)  # Table 2
