@@ -347,6 +347,7 @@ def _pem_case(ns: argparse.Namespace):
 def _cmd_pem(ns: argparse.Namespace, extra: list[str]) -> int:
     """Random vibration by PEM: one case, the Monte Carlo check, or a sweep."""
     from tstbi_ros.datafiles import DataFileError
+    from tstbi_ros.randomvib.pem import DivergedCase
 
     for name, value, lo, hi in (
         ("--speed", ns.speed, 1.0, 500.0),
@@ -365,6 +366,9 @@ def _cmd_pem(ns: argparse.Namespace, extra: list[str]) -> int:
     except (DataFileError, ValueError) as e:
         print(f"tstbi pem: {e}", file=sys.stderr)
         return EXIT_USAGE
+    except DivergedCase as e:
+        print(f"tstbi pem: {e}", file=sys.stderr)
+        return EXIT_FAILED
 
 
 def _pem_check(ns: argparse.Namespace) -> int:

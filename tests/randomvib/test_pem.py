@@ -14,7 +14,7 @@ import pytest
 
 from tests.conftest import tstbi
 from tstbi_ros.randomvib.montecarlo import QUICK_CASE, check_monte_carlo
-from tstbi_ros.randomvib.pem import PemCase, channel_reliability, run_pem
+from tstbi_ros.randomvib.pem import PemCase, case_model, channel_reliability, diverged, run_pem
 from tstbi_ros.randomvib.sweep import (
     case_row,
     plot_sweep,
@@ -64,6 +64,8 @@ def test_first_passage_of_a_stationary_channel_is_vanmarckes_formula():
     phi = 0.5 * math.erfc(-r / math.sqrt(2))
     one = phi * math.exp(-nu1 * 5.0)
     assert channel_reliability(mom, t, barrier, False) == pytest.approx(one, rel=1e-6)
+    mom[100, 0] = np.nan  # a diverged response is unknown, never reliable
+    assert math.isnan(channel_reliability(mom, t, barrier, True))
 
 
 def test_reliability_falls_with_the_earthquake():
@@ -144,6 +146,22 @@ def test_a_bad_case_is_refused_with_its_value():
         PemCase(pga_g=float("nan"))
     with pytest.raises(ValueError, match="speed_kmh = -3"):
         PemCase(speed_kmh=-3.0)
+    with pytest.raises(ValueError, match=r"dt_s = 0\.002 s"):
+        PemCase(dt_s=2e-3)
+
+
+def test_a_diverged_response_gives_no_reliability():
+    """Non-finite or unbounded moments (an unstable step) are a failed case, never statistics."""
+    model = case_model(SHORT)
+    ch = model.channels
+    moments = np.zeros((2, ch.size, 5, 3))
+    moments[..., 0] = 1.0
+    assert not diverged(model, moments)
+    moments[0, ch.wheel_load.start, 2, 0] = (20 * model.p_static.max()) ** 2
+    assert diverged(model, moments)
+    moments[0, ch.wheel_load.start, 2, 0] = 1.0
+    moments[1, 0, 3, 2] = np.nan
+    assert diverged(model, moments)
 
 
 @pytest.mark.slow

@@ -153,7 +153,7 @@ def build_linear(modal: ModalStructure, consist: Consist, speed_mps: float) -> L
 class Excitation:
     """Columns as sums of harmonics: per kind (``KINDS``) the harmonics' frequencies (rad/m
     for profiles, rad/s for the ground; (6, T), padded with zero amplitude) and coefficient
-    matrices a, b (6, T, n_columns); the modulation g(t) of the ground motion per step."""
+    matrices a, b (6, T, n_columns)."""
 
     omega: np.ndarray
     a: np.ndarray

@@ -52,6 +52,13 @@ INDICES = (
 LIMIT_SET = "zeng2015"  # Zeng et al. 2015 Table 6
 OUTPUT_EVERY = 10  # moments and spectra every 10 steps (100 Hz at the 1 ms step)
 SPECTRUM_GRID_HZ = 0.05  # the combined PSD's frequency grid
+# the explicit step's limit on the linear model: stable at 1.5 ms, unbounded at 2 ms (measured,
+# 2 cars at 300 km/h); the core's 1 ms is the default
+MAX_DT_S = 1.5e-3
+
+
+class DivergedCase(RuntimeError):
+    """The linear model's response went non-finite: no statistics are made of it."""
 
 
 @dataclass(frozen=True)
@@ -83,8 +90,8 @@ class PemCase:
             math.isfinite(self.pier_height_m) and 2.0 <= self.pier_height_m <= 200.0
         ):
             raise bad("pier_height_m", "m", "a pier height in [2, 200] is needed")
-        if not (math.isfinite(self.dt_s) and 0.0 < self.dt_s <= 5e-3):
-            raise bad("dt_s", "s", "a step in (0, 5 ms] is needed")
+        if not (math.isfinite(self.dt_s) and 0.0 < self.dt_s <= MAX_DT_S):
+            raise bad("dt_s", "s", f"a step in (0, {MAX_DT_S * 1e3:g} ms] is needed")
         if self.seconds is not None and not (math.isfinite(self.seconds) and self.seconds > 0):
             raise bad("seconds", "s", "a positive duration is needed")
         for name in ("irregularity_bins", "ground_bins"):
@@ -121,6 +128,15 @@ class PemResult:
             "max_sigma": {k: float(np.nanmax(v)) for k, v in self.sigma.items()},
             "max_sigma_raw": {k: float(np.nanmax(v)) for k, v in self.sigma_raw.items()},
         }
+
+
+def diverged(model: LinearModel, moments: np.ndarray) -> bool:
+    """A response not finite, or a wheel load's sigma beyond 10 static loads (no physical
+    crossing comes near): the explicit step went unstable."""
+    if not np.isfinite(moments).all():
+        return True
+    sl = model.channels.wheel_load
+    return bool(np.sqrt(moments[0, sl, :, 0].max()) > 10.0 * model.p_static.max())
 
 
 def crossing_seconds(model: LinearModel, start_m: float) -> float:
@@ -196,6 +212,11 @@ def run_pem(case: PemCase, model: LinearModel | None = None) -> PemResult:
         ground_start_s=enter_s,
     )
     elapsed = time.perf_counter() - t0
+    if diverged(model, red.moments):
+        raise DivergedCase(
+            f"PEM case {case.describe()}: the linear model's response is not finite or "
+            f"unbounded (diverged at the step {case.dt_s} s); no reliability is reported"
+        )
     sigma, sigma_raw, reliability = index_statistics(model, red)
     result = PemResult(case, red.times_s, sigma, sigma_raw, reliability, seconds_run=elapsed)
     result.columns = cols.excitation.n_columns
@@ -221,7 +242,10 @@ def channel_reliability(
     moments: np.ndarray, times_s: np.ndarray, barrier: float, two_sided: bool
 ) -> float:
     """R = A exp(-int nu_b dt) for one channel from its moments (n_times, 3): zero mean, the
-    barrier at +-``barrier`` (two-sided) or at ``barrier`` (one-sided)."""
+    barrier at +-``barrier`` (two-sided) or at ``barrier`` (one-sided). NaN (unknown) when a
+    moment is not finite."""
+    if not np.isfinite(moments).all():
+        return math.nan  # unknown, never "reliable"
     l0, l1, l2 = moments[:, 0], moments[:, 1], moments[:, 2]
     rate = np.zeros(times_s.size)
     start = 1.0
