@@ -47,8 +47,16 @@ def crossing_setup(scenario, speed_kmh: float) -> Crossing:
         approach = 100.0 * math.ceil((length - start + 60.0) / 100.0)
     end = layout.spans * layout.span_length_m
     far = end + (approach or layout.approach_length_m) - 15.0
-    seconds = min((end + length - start) / v + 0.2, (far - start) / v)
+    seconds = min(seconds_to_clear(end, length, start, v), (far - start) / v)
     return Crossing(start, approach, seconds)
+
+
+def seconds_to_clear(
+    bridge_end_m: float, train_length_m: float, start_m: float, speed_mps: float
+) -> float:
+    """At constant speed from ``start_m`` (leading axle), until the last axle has left the
+    bridge, + 0.2 s."""
+    return (bridge_end_m + train_length_m - start_m) / speed_mps + 0.2
 
 
 def crossing_seconds(speed_kmh: float) -> float:

@@ -34,6 +34,7 @@ import numba as nb
 import numpy as np
 
 from tstbi_ros.model.contact import load_contact
+from tstbi_ros.model.kernels import hermite_weights
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.stepper import pack_rail_modes
 from tstbi_ros.model.train import Consist, wheelset_dof
@@ -419,10 +420,9 @@ def _integrate(
                 e = min(int(u_), n_nodes - 2)
                 xi = u_ - e
                 elem[w] = e
-                wts[w, 0] = 1 - 3 * xi * xi + 2 * xi**3
-                wts[w, 1] = h * (xi - 2 * xi * xi + xi**3)
-                wts[w, 2] = 3 * xi * xi - 2 * xi**3
-                wts[w, 3] = h * (-(xi * xi) + xi**3)
+                hw = hermite_weights(xi, h)
+                for k in range(4):
+                    wts[w, k] = hw[k]
                 regime[w] = 0 if (xw[w] >= 0.0 and xw[w] <= bridge_end) else 1
         for c in range(4):
             r = rows[c]
@@ -526,7 +526,7 @@ def _integrate(
             alpha = (c_loc / dt - 0.5 * k_loc) / denom
             beta = 0.5 / denom
             jw = jac[w]
-            p_rigid[:, :] = np.dot(jw[4:6].copy(), u)  # P with the local track still rigid
+            p_rigid[:, :] = np.dot(jw[4:6], u)  # P with the local track still rigid
             k_h = kh[w]
             for side in range(2):
                 i = 2 * w + side

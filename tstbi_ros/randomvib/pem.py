@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from tstbi_ros.model.crossing import START_M
+from tstbi_ros.model.crossing import START_M, seconds_to_clear
 from tstbi_ros.model.simulation import DEFAULT_DT_S
 from tstbi_ros.randomvib import excitation as exc
 from tstbi_ros.randomvib.linear_model import (
@@ -140,9 +140,10 @@ def diverged(model: LinearModel, moments: np.ndarray) -> bool:
 
 
 def crossing_seconds(model: LinearModel, start_m: float) -> float:
+    """This model's train (its consist and bridge) clearing the bridge from ``start_m``."""
     length = -float(model.consist.axle_offsets_m[-1])
     end = model.modal.structure.bridge_end_m
-    return (end + length - start_m) / model.speed_mps + 0.2
+    return seconds_to_clear(end, length, start_m, model.speed_mps)
 
 
 def case_model(case: PemCase) -> LinearModel:
