@@ -103,6 +103,7 @@ def test_a_crossing_at_small_amplitude_follows_the_core():
                         o.carbody_acc_z,
                         o.h_n,
                         o.p_n,
+                        o.q_n,
                         o.girder_mid_acc_z,
                         o.girder_mid_acc_y,
                     ]
@@ -114,8 +115,8 @@ def test_a_crossing_at_small_amplitude_follows_the_core():
     reference = core(None)
     excited = {
         "vertical": ("carbody_z", "wheel_load", "girder_z"),
-        "alignment": ("carbody_y", "lateral_force", "wheel_load", "girder_y"),
-        "cross_level": ("carbody_y", "lateral_force", "wheel_load", "girder_y"),
+        "alignment": ("carbody_y", "lateral_force", "wheel_load", "wheel_lateral", "girder_y"),
+        "cross_level": ("carbody_y", "lateral_force", "wheel_load", "wheel_lateral", "girder_y"),
     }
     for col, kind in enumerate(cases):
         diff = core(kind) - reference

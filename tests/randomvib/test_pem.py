@@ -170,6 +170,7 @@ def test_one_case_writes_its_spectra_and_sigmas(tmp_path):
     assert "reliability wheelset_lateral_force" in out.stdout
     doc = json.loads((tmp_path / "pem.json").read_text())
     assert set(doc["reliability"]) == {
+        "derailment_factor",
         "carbody_accel_vertical",
         "carbody_accel_lateral",
         "wheelset_lateral_force",

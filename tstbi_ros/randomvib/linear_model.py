@@ -75,23 +75,28 @@ class Channels:
         return slice(a, a + 2 * self.n_wheelsets)
 
     @property
-    def girder_z(self) -> slice:  # girder mid-span vertical acceleration (m/s^2), per span
+    def wheel_lateral(self) -> slice:  # lateral wheel force Q (N), left/right per wheelset
         a = 2 * self.n_cars + 3 * self.n_wheelsets
+        return slice(a, a + 2 * self.n_wheelsets)
+
+    @property
+    def girder_z(self) -> slice:  # girder mid-span vertical acceleration (m/s^2), per span
+        a = 2 * self.n_cars + 5 * self.n_wheelsets
         return slice(a, a + self.n_spans)
 
     @property
     def girder_y(self) -> slice:  # girder mid-span lateral acceleration (m/s^2), per span
-        a = 2 * self.n_cars + 3 * self.n_wheelsets + self.n_spans
+        a = 2 * self.n_cars + 5 * self.n_wheelsets + self.n_spans
         return slice(a, a + self.n_spans)
 
     @property
     def size(self) -> int:
-        return 2 * self.n_cars + 3 * self.n_wheelsets + 2 * self.n_spans
+        return 2 * self.n_cars + 5 * self.n_wheelsets + 2 * self.n_spans
 
 
 def evaluation_filters(ch: Channels, sample_rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """The low-passes of the evaluated channels, as the safety node applies them to the core's
-    responses: wheel forces (H, P) the model's measurement filter (``model/measurement.toml``,
+    responses: wheel forces (H, P, Q) the model's measurement filter (``model/measurement.toml``,
     Butterworth 20 Hz, 4th order), car-body accelerations the default limit set's second-order
     Butterworth (10 Hz, EN 14363's band), girder accelerations none. Returns second-order sections
     (3 filters, sections, 6; padded with pass-through sections) and each channel's filter."""
@@ -115,6 +120,7 @@ def evaluation_filters(ch: Channels, sample_rate_hz: float) -> tuple[np.ndarray,
     which[ch.carbody_z] = 2
     which[ch.lateral_force] = 1
     which[ch.wheel_load] = 1
+    which[ch.wheel_lateral] = 1
     return sos, which
 
 
@@ -372,7 +378,7 @@ def _integrate(
     fout = np.zeros((8, k_cols))
     p_rigid = np.zeros((2, k_cols))
     fw = np.zeros((n_cars, 31, k_cols))
-    n_ch = 2 * n_cars + 3 * n_ws + 2 * spans
+    n_ch = 2 * n_cars + 5 * n_ws + 2 * spans
     chan = np.zeros((n_ch, k_cols))
     chanf = np.zeros((n_ch, k_cols))
     zi = np.zeros((n_ch, sos.shape[1], 2, k_cols))
@@ -581,7 +587,9 @@ def _integrate(
             chan[base + w, :] = force[1, w, :] + force[3, w, :]
             chan[base + n_ws + 2 * w, :] = force[0, w, :]
             chan[base + n_ws + 2 * w + 1, :] = force[2, w, :]
-        base += 3 * n_ws
+            chan[base + 3 * n_ws + 2 * w, :] = force[1, w, :]
+            chan[base + 3 * n_ws + 2 * w + 1, :] = force[3, w, :]
+        base += 5 * n_ws
         for i in range(base):  # the girders' channels are not filtered
             f = chan_filter[i]
             for cc in range(k_cols):

@@ -11,7 +11,8 @@ themselves, so that S_y(w_k, t) = |y_k(t)|^2 / dw_k (Zeng et al. 2015 eq. 33).
 
 First-passage reliability of each index against its limit (Zeng et al. 2015 eq. 35, with the
 calibrated crossing rate of ``safety/kernels.py``: Vanmarcke's, with q from the first spectral
-moment, one-sided for the wheel-load reduction, two-sided for the rest):
+moment, one-sided for the wheel-load reduction, two-sided for the rest; the derailment factor
+Q / P linearised about the static state, Q / P_st, whose Q_0 is zero on straight track):
 R = A exp(-int nu_b(t) dt) per channel, nu_b from sigma(t), nu0(t) = sqrt(l2 / l0) / 2 pi and
 q(t) = sqrt(1 - l1^2 / (l0 l2)); an index's reliability for a car is the product over its
 channels (independent: the conservative side), for a car kind the lowest of its cars. The
@@ -26,6 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+import numba as nb
 import numpy as np
 
 from tstbi_ros.model.crossing import START_M, seconds_to_clear
@@ -44,6 +46,7 @@ from tstbi_ros.safety.kernels import vanmarcke_rate
 from tstbi_ros.safety.limits import load_limit_set
 
 INDICES = (
+    "derailment_factor",
     "carbody_accel_vertical",
     "carbody_accel_lateral",
     "wheelset_lateral_force",
@@ -189,16 +192,22 @@ def selected_channels(model: LinearModel) -> dict[str, int]:
     return sel
 
 
-def run_pem(case: PemCase, model: LinearModel | None = None) -> PemResult:
-    """The time-dependent spectra, standard deviations and reliabilities of one crossing."""
+def integrate_case(
+    case: PemCase, model: LinearModel | None = None, selected: dict[str, int] | None = None
+) -> tuple[LinearModel, Reduction, exc.Columns, float]:
+    """Every pseudo-excitation of one crossing through the linear model: (the model, the
+    kernel's reduction, the columns, seconds it took). ``selected``: the channels whose
+    pseudo-responses are kept (None: :func:`selected_channels`). Raises :class:`DivergedCase`."""
     import time
 
     model = model or case_model(case)
     spectra, eq = case_spectra(case)
     v = model.speed_mps
     cols = exc.pseudo_excitations(spectra, v)
-    sel = selected_channels(model)
-    red = Reduction(cols.weights, cols.omega_time, np.array(list(sel.values())), OUTPUT_EVERY)
+    sel = selected_channels(model) if selected is None else selected
+    red = Reduction(
+        cols.weights, cols.omega_time, np.array(list(sel.values()), np.int64), OUTPUT_EVERY
+    )
     seconds = case.seconds or crossing_seconds(model, START_M)
     enter_s = -START_M / v  # the earthquake starts as the leading axle enters the bridge
     t0 = time.perf_counter()
@@ -218,25 +227,64 @@ def run_pem(case: PemCase, model: LinearModel | None = None) -> PemResult:
             f"PEM case {case.describe()}: the linear model's response is not finite or "
             f"unbounded (diverged at the step {case.dt_s} s); no reliability is reported"
         )
-    sigma, sigma_raw, reliability = index_statistics(model, red)
+    return model, red, cols, elapsed
+
+
+def run_pem(case: PemCase, model: LinearModel | None = None) -> PemResult:
+    """The time-dependent spectra, standard deviations and reliabilities of one crossing."""
+    model, red, cols, elapsed = integrate_case(case, model)
+    sigma, sigma_raw, reliability = index_statistics(model, red.moments, red.times_s)
     result = PemResult(case, red.times_s, sigma, sigma_raw, reliability, seconds_run=elapsed)
     result.columns = cols.excitation.n_columns
-    result.spectra = response_spectra(red, cols, sel)
+    result.spectra = response_spectra(red, cols, selected_channels(model))
     return result
 
 
-def _limits(model: LinearModel) -> dict[str, np.ndarray]:
-    """Per index the barrier of each of its channels (SI)."""
-    ls = load_limit_set(LIMIT_SET)
+def _limits(model: LinearModel, limit_set: str = LIMIT_SET) -> dict[str, np.ndarray]:
+    """Per index the barrier of each of its channels (SI): the derailment factor Q / P
+    linearised about the static state (Q_0 = 0 on straight track: Q / P = Q / P_st to first
+    order), so its barrier on the lateral wheel force is limit x P_st."""
+    ls = load_limit_set(limit_set)
     p_st = model.p_static
     wheelset_load = p_st[0::2] + p_st[1::2]
     ch = model.channels
     return {
+        "derailment_factor": ls.index("derailment_factor").limit * p_st,
         "carbody_accel_vertical": np.full(ch.n_cars, ls.index("carbody_accel_vertical").limit),
         "carbody_accel_lateral": np.full(ch.n_cars, ls.index("carbody_accel_lateral").limit),
         "wheelset_lateral_force": ls.index("wheelset_lateral_force").limits_for(wheelset_load),
         "wheel_unloading": ls.index("wheel_unloading").limit * p_st,  # a load drop of limit P_st
     }
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _rate_integral(moments, times_s, barrier, two_sided):
+    """(the probability of starting inside the barrier, int nu_b dt) of one channel: the
+    Vanmarcke rate from the moments (n_times, 3) at each output time, trapezoid in time."""
+    total = 0.0
+    start = 1.0
+    prev = 0.0
+    for k in range(times_s.size):
+        l0, l1, l2 = moments[k, 0], moments[k, 1], moments[k, 2]
+        rate = 0.0
+        if l0 > 0.0 and l2 > 0.0:
+            sigma = math.sqrt(l0)
+            nu0 = math.sqrt(l2 / l0) / (2 * math.pi)
+            q = math.sqrt(min(max(1.0 - l1 * l1 / (l0 * l2), 0.0), 1.0))
+            q = max(q, 0.05)
+            r = barrier / sigma
+            # a two-sided barrier: crossings of +b and of -b (the mean is zero), each at the
+            # rate of one side of a double barrier
+            rate = (2.0 if two_sided else 1.0) * vanmarcke_rate(r, nu0, q, two_sided)
+            if k == 0:
+                if two_sided:
+                    start = -math.expm1(-0.5 * r * r)
+                else:
+                    start = 0.5 * math.erfc(-r / math.sqrt(2.0))
+        if k > 0:
+            total += 0.5 * (rate + prev) * (times_s[k] - times_s[k - 1])
+        prev = rate
+    return start, total
 
 
 def channel_reliability(
@@ -247,60 +295,72 @@ def channel_reliability(
     moment is not finite."""
     if not np.isfinite(moments).all():
         return math.nan  # unknown, never "reliable"
-    l0, l1, l2 = moments[:, 0], moments[:, 1], moments[:, 2]
-    rate = np.zeros(times_s.size)
-    start = 1.0
-    for k in range(times_s.size):
-        if l0[k] <= 0.0 or l2[k] <= 0.0:
-            continue
-        sigma = math.sqrt(l0[k])
-        nu0 = math.sqrt(l2[k] / l0[k]) / (2 * math.pi)
-        q = math.sqrt(min(max(1.0 - l1[k] ** 2 / (l0[k] * l2[k]), 0.0), 1.0))
-        q = max(q, 0.05)
-        r = barrier / sigma
-        # a two-sided barrier: crossings of +b and of -b (the mean is zero), each at the rate
-        # of one side of a double barrier
-        rate[k] = (2.0 if two_sided else 1.0) * vanmarcke_rate(r, nu0, q, two_sided)
-        if k == 0:
-            start = -math.expm1(-0.5 * r * r) if two_sided else 0.5 * math.erfc(-r / math.sqrt(2))
-    integral = float(np.trapezoid(rate, times_s))
+    start, integral = _rate_integral(
+        np.ascontiguousarray(moments, dtype=np.float64),
+        np.ascontiguousarray(times_s, dtype=np.float64),
+        float(barrier),
+        bool(two_sided),
+    )
     return start * math.exp(-integral) if math.isfinite(integral) else 0.0
 
 
-def index_statistics(
-    model: LinearModel, red: Reduction
-) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, dict[str, float]]]:
-    """Per index: sigma(t) of its channels, evaluated and raw, and the reliability of its
-    evaluated channels per car kind."""
+def index_channels(model: LinearModel) -> dict[str, tuple[slice, int]]:
+    """Per index: its channels and how many of them a car has."""
     ch = model.channels
-    where = {
+    return {
+        "derailment_factor": (ch.wheel_lateral, 8),
         "carbody_accel_vertical": (ch.carbody_z, 1),
         "carbody_accel_lateral": (ch.carbody_y, 1),
         "wheelset_lateral_force": (ch.lateral_force, 4),
         "wheel_unloading": (ch.wheel_load, 8),
     }
-    limits = _limits(model)
+
+
+def index_reliability(
+    model: LinearModel,
+    evaluated: np.ndarray,
+    times_s: np.ndarray,
+    limit_set: str = LIMIT_SET,
+    indices: tuple[str, ...] = INDICES,
+) -> dict[str, dict[str, float]]:
+    """Per index and car kind the first-passage reliability of the evaluated moments
+    ``evaluated`` (n_channels, n_times, 3): a car's the product over its channels, a kind's
+    its lowest car's."""
+    ch = model.channels
+    limits = _limits(model, limit_set)
     kinds = model.consist.kinds
-    sigma: dict[str, np.ndarray] = {}
-    sigma_raw: dict[str, np.ndarray] = {}
-    reliability: dict[str, dict[str, float]] = {}
-    for index, (sl, per_car) in where.items():
-        mom = red.moments[1, sl]
-        sigma[index] = np.sqrt(mom[:, :, 0])
-        sigma_raw[index] = np.sqrt(red.moments[0, sl, :, 0])
+    out: dict[str, dict[str, float]] = {}
+    for index in indices:
+        sl, per_car = index_channels(model)[index]
+        mom = evaluated[sl]
         two_sided = index != "wheel_unloading"
         per_channel = np.array(
             [
-                channel_reliability(mom[i], red.times_s, limits[index][i], two_sided)
+                channel_reliability(mom[i], times_s, limits[index][i], two_sided)
                 for i in range(mom.shape[0])
             ]
         )
         by_car = per_channel.reshape(ch.n_cars, per_car).prod(axis=1)
-        reliability[index] = {
+        out[index] = {
             kind: float(min(by_car[c] for c in range(ch.n_cars) if kinds[c] == kind))
             for kind in sorted(set(kinds))
         }
-    return sigma, sigma_raw, reliability
+    return out
+
+
+def index_statistics(
+    model: LinearModel, moments: np.ndarray, times_s: np.ndarray
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, dict[str, float]]]:
+    """Per index: sigma(t) of its channels, evaluated and raw (``moments``: the kernel's,
+    (2, n_channels, n_times, 3)), and the reliability of its evaluated channels per car kind
+    against the paper's limits (:data:`LIMIT_SET`)."""
+    sigma: dict[str, np.ndarray] = {}
+    sigma_raw: dict[str, np.ndarray] = {}
+    for index in INDICES:
+        sl, _ = index_channels(model)[index]
+        sigma[index] = np.sqrt(moments[1, sl, :, 0])
+        sigma_raw[index] = np.sqrt(moments[0, sl, :, 0])
+    return sigma, sigma_raw, index_reliability(model, moments[1], times_s)
 
 
 def response_spectra(red: Reduction, cols: exc.Columns, sel: dict[str, int]) -> dict[str, dict]:

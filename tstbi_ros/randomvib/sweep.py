@@ -115,8 +115,10 @@ def plot_sweep(name: str, rows: list[dict], out_dir: Path) -> list[Path]:
     field, _, label = SWEEPS[name]
     x = np.array([r[field] for r in rows], dtype=float)
     paths = []
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
-    for ax, index in zip(axes.ravel(), INDICES, strict=True):
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7), sharex=True)
+    for ax in axes.ravel()[len(INDICES) :]:
+        ax.set_axis_off()
+    for ax, index in zip(axes.ravel(), INDICES, strict=False):
         for key in sorted(k for k in rows[0] if k.startswith(f"R_{index}_")):
             ax.plot(x, [r[key] for r in rows], marker="o", ms=3, label=key.rsplit("_", 1)[1])
         ax.set_title(index.replace("_", " "))
