@@ -362,6 +362,8 @@ def _cmd_pem(ns: argparse.Namespace, extra: list[str]) -> int:
             return _pem_check(ns)
         if ns.sweep:
             return _pem_sweep(ns)
+        if ns.table:
+            return _pem_table(ns)
         return _pem_single(ns)
     except (DataFileError, ValueError) as e:
         print(f"tstbi pem: {e}", file=sys.stderr)
@@ -447,6 +449,54 @@ def _pem_sweep(ns: argparse.Namespace) -> int:
         print(jsonout.dumps({k: v for k, v in doc.items() if k != "rows"}))
     else:
         print(f"{len(rows)} cases in {elapsed:.0f} s -> {csv_path}, {', '.join(map(str, pngs))}")
+    return EXIT_OK
+
+
+def _pem_table(ns: argparse.Namespace) -> int:
+    """The instant-advice table of the bridge and consist (``randomvib/table.py``)."""
+    import math
+
+    from tstbi_ros.progress import bar
+    from tstbi_ros.randomvib.sweep import sweep_executor
+    from tstbi_ros.randomvib.table import TableSpec, build_table
+    from tstbi_ros.safety.policy import load_policy
+
+    cars = tuple(c.strip() for c in ns.cars.split(",") if c.strip()) if ns.cars else None
+    spec = TableSpec(
+        cars=cars,
+        pier_height_m=ns.pier_height,
+        limit_set=ns.limit_set,
+        reliability_target=load_policy().indices.reliability_target,
+    )
+    cases = spec.cases()
+    out = Path(ns.out or "out/pem-table/instant_table.json")
+    with (
+        sweep_executor(ns.workers, ns.scheduler) as ex,
+        bar(len(cases), "instant table", "crossing") as b,
+    ):
+        table = build_table(spec, ex, b.update)
+    digest = table.write(out)
+    targets = table.target_speeds_kmh(spec.reliability_target)
+    doc = {
+        "table": str(out),
+        "sha256": digest,
+        "crossings": len(cases),
+        "seconds": table.seconds,
+        "target_speed_kmh": {
+            site: dict(zip((f"{g:g}" for g in table.pga_g), targets[s].tolist(), strict=True))
+            for s, site in enumerate(table.sites)
+        },
+    }
+    if ns.json:
+        print(jsonout.dumps(doc))
+        return EXIT_OK
+    print(f"instant table {out} (sha256 {digest[:12]}): {len(cases)} crossings")
+    for s, site in enumerate(table.sites):
+        row = ", ".join(
+            f"{g:g} g {'-' if math.isnan(v) else f'{v:.0f}'}"
+            for g, v in zip(table.pga_g, targets[s], strict=True)
+        )
+        print(f"  site {site}: highest speed meeting R >= {spec.reliability_target}: {row}")
     return EXIT_OK
 
 
@@ -541,6 +591,7 @@ def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
         speed_kmh=ns.speed,
         open_loop=ns.open_loop,
         scenario_name=ns.scenario,
+        safety_params={"instant_table": "none"} if ns.no_instant_table else None,
     )
 
 
@@ -561,6 +612,7 @@ def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
         scenario=ns.scenario,
         lookahead=not ns.no_lookahead,
         brake_from_s=ns.brake_from if ns.brake_from is not None else math.inf,
+        instant_table=not ns.no_instant_table,
     )
     if ns.json:
         print(jsonout.dumps(res))
@@ -573,8 +625,10 @@ def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
         + (f"; emergency braking ordered at {ns.brake_from:g} s" if ns.brake_from else "")
     )
     print(format_input_peaks(res["input_peak_mps2"]))
+    print(res["instant_table"])
     for name in ("open_loop", "closed_loop"):
         r = res[name]
+        instant = {i["model_time_s"]: i["target_kmh"] for i in r["instant"]}
         print(
             f"{name.replace('_', ' ')}: until model time {r['end_s']:.2f} s, speed at the end "
             f"{r['final_speed_kmh']:.1f} km/h"
@@ -585,9 +639,11 @@ def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
                 f"({100 * w['peak_ratio']:.0f} %)"
                 for w in la["what_ifs"]
             )
+            table = instant.get(la["model_time_s"])
             print(
                 f"  look-ahead t {la['model_time_s']:6.2f} s at {la['speed_kmh']:.0f} km/h: "
                 f"target {la['target_kmh']:.0f} km/h [{tried}]"
+                + (f"; instant table {table:.0f} km/h" if table is not None else "")
             )
         for a in r["advisories"]:
             tgt = a["target_speed_kmh"]
@@ -818,6 +874,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="ground_motion",
         help="packaged scenario: ground_motion (default) or early_warning",
     )
+    p.add_argument(
+        "--no-instant-table", action="store_true", help="the safety node without its PEM table"
+    )
     p.add_argument("--out", required=True, help="output folder (bag, summary.json)")
     p.set_defaults(func=_cmd_pipeline)
 
@@ -834,6 +893,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="packaged scenario: ground_motion (default) or early_warning",
     )
     p.add_argument("--no-lookahead", action="store_true", help="REDUCE_SPEED targets pending")
+    p.add_argument(
+        "--no-instant-table", action="store_true", help="without the packaged instant table"
+    )
     p.add_argument(
         "--brake-from", type=float, help="oracle: emergency braking from this model time (s)"
     )
@@ -866,6 +928,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="the reduced Monte Carlo case")
     p.add_argument("--paths", type=int, default=None, help="Monte Carlo sample paths")
     p.add_argument("--sweep", choices=("speed", "pga", "pier-height"), default=None)
+    p.add_argument(
+        "--table",
+        action="store_true",
+        help="the instant-advice table (speed x lateral PGA x site class) of the bridge and "
+        "consist; --out names the file",
+    )
+    p.add_argument("--limit-set", default="default", help="the table's limit set")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
     p.add_argument("--scheduler", default="", help="a dask.distributed scheduler address")
     p.add_argument("--out", default="", help="output folder")

@@ -80,10 +80,12 @@ def test_weak_knet_record_never_above_caution(tmp_path):
 
 def test_the_core_loop_decides_as_the_pipeline(tmp_path):
     """The closed loop without ROS (``tstbi closed-loop``) is the same core: on the default
-    crossing its first REDUCE_SPEED or STOP comes at the model time the pipeline's does."""
+    crossing its first REDUCE_SPEED or STOP comes at the model time the pipeline's does (the
+    instant table off: what it sends before the what-ifs answer depends on how long they take
+    on this machine)."""
     from tstbi_ros.safety.closed_loop import compare_loops
 
-    _out, _log, adv = _run(tmp_path, "--open-loop")
+    _out, _log, adv = _run(tmp_path, "--open-loop", "--no-instant-table")
     first = next(a for a in adv if a.level >= 2)
     core = compare_loops(lookahead=False)["open_loop"]["advisories"]
     first_core = next(a for a in core if a["level"] in ("REDUCE_SPEED", "STOP"))

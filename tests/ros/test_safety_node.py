@@ -84,6 +84,7 @@ class Feeder:
         lowpass_hz: float = 20.0,
         climbing: bool = False,
         gm_nan_station: str | None = None,
+        accel_y: float = 0.01,
     ):
         """n samples (and responses), paced at 4x real time; `gm_nan_station`'s samples are
         NaN while still marked QUALITY_OK."""
@@ -93,7 +94,7 @@ class Feeder:
                 m = self.GroundMotion()
                 m.station_id, m.chainage_m, m.sample_rate_hz = sid, ch, 200.0
                 m.first_sample_index = self.k
-                m.accel_x, m.accel_y, m.accel_z = [0.0], [0.01], [0.0]
+                m.accel_x, m.accel_y, m.accel_z = [0.0], [accel_y], [0.0]
                 if sid == gm_nan_station:
                     m.accel_x, m.accel_y, m.accel_z = [math.nan], [math.nan], [math.nan]
                 self.gm.publish(m)
@@ -203,6 +204,34 @@ def test_late_joiner_latch_and_acknowledge(spawn, feeder):
     feeder.step(800)  # released: PROCEED after the hold time
     feeder.wait_for(lambda a: a.level == 0 and a.sequence > stop.sequence)
     assert "acknowledge_stop by 'disp-1'" in proc.output()
+
+
+def test_an_alert_gets_the_instant_tables_target_at_once(spawn, feeder, tmp_path):
+    """With a table for its train and bridge, the node answers an alert with the table's
+    REDUCE_SPEED target at once, the reason saying it is the table's (no what-ifs here:
+    lookahead_mode none, so it stands)."""
+    from tstbi_msgs.msg import EarthquakeAlert
+
+    from tests.instant_tables import G, fake_table
+    from tstbi_ros.ros.ground_motion import ALERT_QOS
+
+    table = tmp_path / "table.json"
+    fake_table(("motor",)).write(table)
+    proc = safety(spawn, 'cars:=["motor"]', f"instant_table:={table}", "site_class:=II")
+    assert "instant table" in proc.output() and "sha256" in proc.output()
+    alerts = feeder.node.create_publisher(EarthquakeAlert, "/earthquake_alert", ALERT_QOS)
+    feeder.wait_matched()
+    feeder.step(300, accel_y=0.1 * G)  # 0.1 g lateral at 299 km/h: the table says 250
+    assert all(a.level < 2 for a in feeder.advisories)  # no alert yet: no table target
+    a = EarthquakeAlert()
+    a.station_id, a.chainage_m, a.trigger, a.pga_mps2 = "GM00", 0.0, 1, 0.1 * G
+    a.trigger_time.sec = 1
+    alerts.publish(a)
+    adv = feeder.wait_for(lambda a: a.level == 2)
+    assert "instant_table" in adv.causes and adv.reason.startswith("instant table")
+    assert adv.target_speed_mps == pytest.approx(250 / 3.6)
+    feeder.step(200, accel_y=0.1 * G)
+    assert feeder.advisories[-1].level == 2  # it stands while no what-if answers
 
 
 def test_fail_safe_on_bad_and_missing_input(spawn, feeder):

@@ -15,6 +15,7 @@ import pytest
 from tstbi_ros.model.simulation import TrainPath
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.lookahead import BrakingPlan
+from tstbi_ros.safety.policy import load_policy
 
 pytestmark = pytest.mark.slow  # end to end: `make test`, not `make test-fast`
 
@@ -84,6 +85,43 @@ def test_early_warning_closed_loop_keeps_the_indices_within_limits():
     # bridge (it would reach it at 18 s)
     assert acts and acts[0]["model_time_s"] < 10.0 and "what-if" in acts[0]["reason"], acts
     assert closed["final_speed_kmh"] < 250.0  # braking did the work
+    assert_instant_never_above_the_what_ifs(res)
+
+
+def assert_instant_never_above_the_what_ifs(res: dict) -> None:
+    """At every search during an alert, what the packaged instant table would send against
+    what the what-ifs then find. The what-ifs' answer: the train's speed where their what-if at
+    it ran and was safe (no reduction), otherwise their target - or, where they find no speed
+    safe (STOP), the lowest candidate, the lowest a REDUCE_SPEED asks for (their STOP takes
+    over at once when they answer). A table's reduction is to at most that; where the table
+    finds the train's speed meets its target, the what-if at that speed (where one ran) is
+    safe."""
+    assert "sha256" in res["instant_table"], res["instant_table"]
+    closed = res["closed_loop"]
+    searches = {la["model_time_s"]: la for la in closed["lookaheads"]}
+    floor = load_policy().lookahead.min_speed_kmh
+    assert closed["instant"], "no search during an alert"
+    for i in closed["instant"]:
+        la = searches[i["model_time_s"]]
+        assert i["target_kmh"] is not None, i  # the table answers within its speeds
+        current = [w for w in la["what_ifs"] if w["current"]]
+        if current and all(w["safe"] for w in current):
+            theirs = i["speed_kmh"]
+        else:
+            theirs = la["target_kmh"] if la["target_kmh"] > 0 else floor
+        if i["target_kmh"] < i["speed_kmh"] - 1e-9:  # the table reduces
+            assert i["target_kmh"] <= theirs + 1e-9, (i, la)
+        else:
+            assert all(w["safe"] for w in current), (i, la)
+
+
+def test_the_instant_table_is_never_above_the_what_ifs_on_the_demo_crossing():
+    """The demo's crossing (El Centro 0.3 g lateral, 300 km/h, the 8-car train): what the
+    instant table would send at each search during the alert is at most the target the
+    what-ifs then find."""
+    from tstbi_ros.safety.closed_loop import compare_loops
+
+    assert_instant_never_above_the_what_ifs(compare_loops())
 
 
 def test_closed_loop_command_prints_both_loops():

@@ -61,6 +61,7 @@ from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider, LookaheadRequest
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
+from tstbi_ros.safety.instant import load_instant_advice
 from tstbi_ros.safety.limits import load_limit_set
 from tstbi_ros.safety.policy import LEVEL_NAMES, load_policy
 from tstbi_ros.safety.triggers import (
@@ -104,6 +105,18 @@ PARAMS = [
         "",
         "a dask.distributed scheduler address (tcp://host:port): the what-ifs run on its "
         "workers; empty: local processes",
+    ),
+    Param(
+        "instant_table",
+        "default",
+        "PEM table for an instant REDUCE_SPEED target at an alert until the what-ifs answer: "
+        "default (the packaged one, when made for this train and bridge), none, or a file",
+    ),
+    Param(
+        "site_class",
+        "",
+        "the bridge's site class in the instant table (I, II, III); empty: unknown (the "
+        "lowest reliability of every class)",
     ),
     Param("response_topic", "/train_response", "TrainResponse topic"),
     Param("ground_motion_topic", "/ground_motion", "GroundMotion topic"),
@@ -194,6 +207,17 @@ class SafetyNode(Node):
                 self.lookahead = build_lookahead(setup)
             else:
                 self.lookahead = self._lookahead_workers(setup)
+        instant = None
+        self.instant_line = "instant table: off (no limit set)"
+        if self.limits:
+            instant, self.instant_line = load_instant_advice(
+                p["instant_table"],
+                cars=list(self.consist.kinds),
+                limits=self.limits,
+                site=p["site_class"],
+                reliability_target=self.cfg.indices.reliability_target,
+                floor_mps=self.cfg.lookahead.min_speed_kmh / 3.6,
+            )
         # the decisions are the core's; the node keeps what it needs to convert messages
         self.decider = Decider(
             self.cfg,
@@ -201,6 +225,7 @@ class SafetyNode(Node):
             self.monitor,
             limit_error=self.limit_error,
             lookahead_available=self.lookahead is not None,
+            instant=instant,
         )
         self.last_train: TrainState | None = None
         inputs = (
@@ -237,7 +262,8 @@ class SafetyNode(Node):
         self.error: BaseException | None = None
         self._publish(self.decider.policy.current)
         self.get_logger().info(
-            f"limit set {p['limit_set']!r}, look-ahead {p['lookahead_mode']}; "
+            f"limit set {p['limit_set']!r}, look-ahead {p['lookahead_mode']}, "
+            f"{self.instant_line}; "
             f"{LEVEL_NAMES[self.decider.policy.current.level]} until the pipeline is healthy"
             + ("; lockstep replay" if self.lockstep else "")
         )
@@ -272,6 +298,7 @@ class SafetyNode(Node):
                 # wall time (s since the epoch) and target of the newest search's answer
                 "lookahead_last_answer_s": f"{self.lookahead_last[0]:.3f}",
                 "lookahead_last_target_kmh": self.lookahead_last[1] * 3.6,
+                "instant_table": self.instant_line,
             }
             if self.limit_error:
                 return ERROR, f"no limit set: {self.limit_error}", values

@@ -6,7 +6,11 @@ hysteresis. Escalation to the highest demanded level is immediate (and so is a l
 REDUCE_SPEED target); de-escalation, to the highest ``hold_level``, only after every
 condition has stayed below the current level for ``hold_s``. A STOP latches: it holds until
 dispatch acknowledges its sequence number while the ground motion has subsided; after that
-it de-escalates like any level.
+it de-escalates like any level. A REDUCE_SPEED whose target is the instant table's
+(cause ``instant_table``) is provisional: once no condition of that cause remains (the
+what-ifs have answered) the advisory is replaced at once by what the other conditions hold
+(at least CAUTION, from which the hold time runs to PROCEED), its target theirs (higher or
+lower), not the lower of the two.
 """
 
 from __future__ import annotations
@@ -14,7 +18,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from tstbi_ros.safety.policy import LEVEL_NAMES, PROCEED, REDUCE_SPEED, STOP
+from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, PROCEED, REDUCE_SPEED, STOP
+
+INSTANT_CAUSE = "instant_table"  # a provisional target (the PEM table's) the what-ifs replace
+REPLACED_REASON = (
+    "the what-ifs have replaced the instant table's target: the current speed is safe "
+    "(PROCEED after the hold time)"
+)
 
 
 @dataclass(frozen=True)
@@ -50,14 +60,24 @@ class AdvisoryPolicy:
         )
         self.t_s = math.nan
 
-    def _advise(self, t_s: float, level: int, conds: list[Condition], latched: bool) -> Advisory:
+    def _advise(
+        self,
+        t_s: float,
+        level: int,
+        conds: list[Condition],
+        latched: bool,
+        replacing: bool = False,
+    ) -> Advisory:
+        """``replacing``: the advisory in force was provisional; its target does not carry
+        over (unless no condition gives one)."""
         if level == STOP:
             target = 0.0
         elif level == REDUCE_SPEED:
             targets = [c.target_speed_mps for c in conds if math.isfinite(c.target_speed_mps)]
             target = min(targets) if targets else math.nan
             old = self.current
-            if old.level == REDUCE_SPEED and math.isfinite(old.target_speed_mps):
+            carried = not (replacing and targets)
+            if carried and old.level == REDUCE_SPEED and math.isfinite(old.target_speed_mps):
                 target = (
                     min(target, old.target_speed_mps)
                     if math.isfinite(target)
@@ -82,6 +102,13 @@ class AdvisoryPolicy:
         if raise_level > cur.level:
             at = [c for c in conditions if c.level == raise_level]
             return self._advise(t_s, raise_level, at, raise_level == STOP)
+        if INSTANT_CAUSE in cur.causes and all(c.cause != INSTANT_CAUSE for c in conditions):
+            # the provisional target is superseded: what the other conditions hold, now
+            # (at least CAUTION: from there to PROCEED the hold time runs, as without a table)
+            level = min(max(keep_level, CAUTION), cur.level)
+            at = [c for c in conditions if c.hold_level >= level]
+            at = at or [Condition(level, level, "instant_replaced", REPLACED_REASON)]
+            return self._advise(t_s, level, at, False, replacing=True)
         if raise_level == cur.level == REDUCE_SPEED:
             at = [c for c in conditions if c.level == REDUCE_SPEED]
             targets = [c.target_speed_mps for c in at if math.isfinite(c.target_speed_mps)]

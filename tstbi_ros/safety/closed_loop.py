@@ -24,10 +24,12 @@ from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
 from tstbi_ros.groundmotion.scenario import Scenario
 from tstbi_ros.groundmotion.stream import blocks
 from tstbi_ros.model.simulation import DEFAULT_DT_S, RESPONSE_INTERVAL_S, steps_per
+from tstbi_ros.randomvib.table import InstantAnswer
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
+from tstbi_ros.safety.instant import InstantAdvice
 from tstbi_ros.safety.limits import LimitSet
 from tstbi_ros.safety.policy import STOP, PolicyConfig
 from tstbi_ros.safety.triggers import (
@@ -45,6 +47,8 @@ class ClosedLoopResult:
     peak_ratios: dict[str, float]  # index -> peak evaluated value / limit over the run
     lookaheads: list[tuple[float, float, float, list]] = field(default_factory=list)
     # (model time, speed, target, what-ifs)
+    instants: list[tuple[float, float, InstantAnswer | None]] = field(default_factory=list)
+    # at each search during an alert: (model time, speed, the instant table's answer)
     crossed: bool = False  # the last axle left the bridge within the run
     t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     speed_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -68,12 +72,15 @@ def run_closed_loop(
     irregularity=None,
     lookahead=None,
     brake_from_s: float = math.inf,
+    instant: InstantAdvice | None = None,
 ) -> ClosedLoopResult:
     """One crossing under ``scenario`` (its first sample at model time 0) from ``start_m``
     at ``speed_mps``; ``braking.open_loop`` keeps the speed. ``lookahead``: a
     :class:`SpeedLookahead` for REDUCE_SPEED targets (None: targets stay pending).
     ``brake_from_s``: an oracle that orders emergency braking at this model time whatever
-    the advisories (a bound on what any decision could achieve)."""
+    the advisories (a bound on what any decision could achieve). ``instant``: the instant
+    table; what it would answer is recorded at every search during an alert (here the
+    what-ifs answer at once, so its target never stands in an advisory)."""
     from tstbi_ros.model.engine import StreamingEngine
 
     braking = braking or BrakingParams()
@@ -97,7 +104,9 @@ def run_closed_loop(
     p_static = consist.static_wheel_loads()
     # the safety node's decision loop, on model time: every input is "received" at the model
     # time of the sample it carries, so nothing is ever late or silent here
-    decider = Decider(policy, records, monitor, lookahead_available=lookahead is not None)
+    decider = Decider(
+        policy, records, monitor, lookahead_available=lookahead is not None, instant=instant
+    )
     tail_offset = consist.axle_offsets_m[-1]
     bridge_end = s.bridge_end_m
     result = ClosedLoopResult([decider.policy.current], {})
@@ -136,6 +145,9 @@ def run_closed_loop(
                 o, engine.path.speed(o.t_s), consist.n_cars, p_static
             )
             request = decider.response(sample, o.t_s, status=engine.status, detail=engine.detail)
+            if request is not None and instant is not None and decider.alerts:
+                answer = instant.answer(sample.speed_mps, records.peak_lateral_mps2())
+                result.instants.append((o.t_s, sample.speed_mps, answer))
             if request is not None:  # answered at once: as if computed in no time
                 found, tried = lookahead.target_speed(
                     records, request.t_s, request.chainage_m, request.speed_mps
@@ -171,6 +183,7 @@ def compare_loops(
     scenario: str = "ground_motion",
     lookahead: bool = True,
     brake_from_s: float = math.inf,
+    instant_table: bool = True,
 ) -> dict:
     """Open and closed loop of one crossing of the default bridge under a packaged scenario
     (``data/scenarios/<scenario>.toml``, its record replaced by ``record`` and scaled to
@@ -189,6 +202,7 @@ def compare_loops(
     from tstbi_ros.model.crossing import crossing_setup
     from tstbi_ros.model.irregularity import line_irregularity
     from tstbi_ros.model.train import build_consist
+    from tstbi_ros.safety.instant import load_instant_advice
     from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
     from tstbi_ros.safety.policy import load_policy
@@ -214,8 +228,17 @@ def compare_loops(
         if lookahead and policy.lookahead.enabled
         else None
     )
+    instant, instant_line = load_instant_advice(
+        "default" if instant_table else "none",
+        cars=list(consist.kinds),
+        limits=limits,
+        site="",
+        reliability_target=policy.indices.reliability_target,
+        floor_mps=policy.lookahead.min_speed_kmh / 3.6,
+    )
     out: dict[str, Any] = {
         "scenario": scenario,
+        "instant_table": instant_line,
         "record": record or "El Centro 1940 (embedded)",
         "pga_g": pga_g,
         "input_peak_mps2": sc.input_peaks(),
@@ -239,6 +262,7 @@ def compare_loops(
             irregularity=irr,
             lookahead=None if open_loop else la,
             brake_from_s=brake_from_s,
+            instant=None if open_loop else instant,
         )
         out[name] = {
             "peak_ratios": r.peak_ratios,
@@ -262,6 +286,7 @@ def compare_loops(
                     "what_ifs": [
                         {
                             "speed_kmh": w.speed_mps * 3.6,
+                            "current": w.current,  # at the train's speed (as it is)
                             "safe": w.safe,
                             "peak_ratio": max(w.peak_ratios.values(), default=0.0),
                             "wall_s": w.wall_s,  # its compute time here (one core)
@@ -270,6 +295,19 @@ def compare_loops(
                     ],
                 }
                 for t, sp, tg, tried in r.lookaheads
+            ],
+            # what the instant table answers at each search during an alert (the speed
+            # itself where the table finds it meets the target; null where it cannot say)
+            "instant": [
+                {
+                    "model_time_s": t,
+                    "speed_kmh": sp * 3.6,
+                    "target_kmh": None
+                    if a is None
+                    else (sp if math.isnan(a.target_mps) else a.target_mps) * 3.6,
+                    "reason": "" if a is None else a.reason,
+                }
+                for t, sp, a in r.instants
             ],
         }
     return out

@@ -8,18 +8,21 @@ measured on it. The indices, the hold times and the look-ahead period run on mod
 Nothing it cannot trust reads as PROCEED: before the first trusted response, and whenever an
 input is missing, stale, NaN or inconsistent, the fail-safe conditions of the policy hold
 (``triggers.health_conditions``); an alert not yet assessed holds PROCEED back
-(``triggers.assessment_conditions``).
+(``triggers.assessment_conditions``). With an instant table (``safety/instant.py``) an alert
+gets the table's REDUCE_SPEED target at once, until the first what-if answer begun after it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from tstbi_ros.codes import ResponseStatus
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import IndexState, ResponseSample, SafetyMonitor
+from tstbi_ros.safety.instant import InstantAdvice
 from tstbi_ros.safety.policy import CAUTION, PolicyConfig
 from tstbi_ros.safety.triggers import (
     AlertSeen,
@@ -28,9 +31,13 @@ from tstbi_ros.safety.triggers import (
     assessment_conditions,
     health_conditions,
     index_conditions,
+    instant_conditions,
     lookahead_conditions,
     unsafe_reason,
 )
+
+if TYPE_CHECKING:
+    from tstbi_ros.randomvib.table import InstantAnswer
 
 TRAIN_PROBLEM_HOLD_S = 2.0  # a TrainState problem is held this long (driver's clock)
 
@@ -54,12 +61,15 @@ class Decider:
         *,
         limit_error: str = "",
         lookahead_available: bool = False,
+        instant: InstantAdvice | None = None,
     ) -> None:
         self.cfg = cfg
         self.records = records
         self.monitor = monitor  # None: no limit set (the limit error is said)
         self.limit_error = limit_error
         self.lookahead_available = lookahead_available
+        self.instant = instant  # the PEM table's target at an alert, until the what-ifs answer
+        self.speed_mps = math.nan  # of the last trusted response
         self.model_time = 0.0
         self.last_response_at = math.nan
         self.last_model_time = -math.inf  # of the last trusted response
@@ -102,7 +112,11 @@ class Decider:
                 f"model_time_s {sample.t_s} s does not advance (last {self.last_model_time} s)"
             )
         self.response_problem = problem
-        if problem or self.monitor is None or status == ResponseStatus.DIVERGED:
+        if problem or status == ResponseStatus.DIVERGED:
+            self.index_conds = []
+            return None
+        self.speed_mps = sample.speed_mps  # (checked finite by problem())
+        if self.monitor is None:
             self.index_conds = []
             return None
         self.last_model_time = self.model_time = sample.t_s
@@ -197,6 +211,16 @@ class Decider:
         life = self.cfg.fail_safe.alert_active_s
         self.alerts = [(at, a) for at, a in self.alerts if now - at <= life]
 
+    def instant_answer(self) -> InstantAnswer | None:
+        """The instant table's answer while it stands for the what-ifs: an alert active and no
+        look-ahead begun after the earliest active alert has answered (None otherwise, or
+        when the table cannot say)."""
+        if self.instant is None or not self.alerts:
+            return None
+        if self.lookahead_since >= min(at for at, _ in self.alerts):
+            return None
+        return self.instant.answer(self.speed_mps, self.records.peak_lateral_mps2())
+
     def health(self, now: float) -> Health:
         fs = self.cfg.fail_safe
         self._expire_alerts(now)
@@ -238,5 +262,6 @@ class Decider:
         alerts = [a for _, a in self.alerts]
         conds += alert_conditions(alerts, self.cfg)
         conds += lookahead_conditions(self.current_unsafe, self.target_mps, self.cfg)
+        conds += instant_conditions(self.instant_answer())
         conds += assessment_conditions(alerts, self.model_time, self.lookahead_since, self.cfg)
         return conds

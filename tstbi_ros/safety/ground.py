@@ -48,6 +48,7 @@ class StationRecords:
         hold = round(recovery_hold_s * sample_rate_hz)
         self._inputs = [StationInput(sid, sample_rate_hz, window, hold) for sid in self.ids]
         self._peak_h = [0.0] * len(stations)  # largest horizontal |a| so far, per station
+        self._peak_y = [0.0] * len(stations)  # largest lateral |a_y| so far, per station
 
     @property
     def _next(self) -> list[int]:
@@ -112,6 +113,7 @@ class StationRecords:
         h = np.hypot(block[:, 0], block[:, 1])
         if np.isfinite(h).any():
             self._peak_h[i] = max(self._peak_h[i], float(np.nanmax(h)))
+            self._peak_y[i] = max(self._peak_y[i], float(np.nanmax(np.abs(block[:, 1]))))
         kept = self._inputs[i].next_index - self._base[i]
         while kept - self._xyz[i][0].shape[0] >= self.keep:
             kept -= self._xyz[i][0].shape[0]
@@ -121,6 +123,11 @@ class StationRecords:
         """The largest horizontal acceleration (vector sum of x and y) any station has
         recorded so far (missing samples do not count)."""
         return max(self._peak_h, default=0.0)
+
+    def peak_lateral_mps2(self) -> float:
+        """The largest lateral (cross-line, y) acceleration any station has recorded so far
+        (missing samples do not count): the PGA of the papers and the instant table."""
+        return max(self._peak_y, default=0.0)
 
     def samples(self, i: int) -> np.ndarray:
         return np.concatenate(self._xyz[i]) if self._xyz[i] else np.zeros((0, 3))

@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 
 from tstbi_ros.codes import AlertTrigger, ResponseStatus
-from tstbi_ros.safety.advisory import Condition
+from tstbi_ros.safety.advisory import INSTANT_CAUSE, Condition
 from tstbi_ros.safety.indices import IndexState
 from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, PROCEED, REDUCE_SPEED, STOP, PolicyConfig
 
@@ -326,6 +326,15 @@ def unsafe_reason(tried: list, target_mps: float) -> str:
         f"what-if at {current.speed_mps * 3.6:.0f} km/h: {name} predicted at "
         f"{100 * ratio:.0f} % of its limit{better}"
     )
+
+
+def instant_conditions(answer) -> list[Condition]:
+    """The instant table's target (:mod:`tstbi_ros.safety.instant`) while it stands for the
+    what-ifs: REDUCE_SPEED to it, the reason saying it is the table's; none when the table
+    finds the current speed meets the target, or cannot say."""
+    if answer is None or not math.isfinite(answer.target_mps):
+        return []
+    return [Condition(REDUCE_SPEED, REDUCE_SPEED, INSTANT_CAUSE, answer.reason, answer.target_mps)]
 
 
 def lookahead_conditions(current_unsafe: str, target_mps: float, cfg: PolicyConfig) -> list:

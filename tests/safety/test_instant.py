@@ -1,0 +1,149 @@
+"""Instant advice from a PEM table: the lookup (conservative between grid points, the floor
+beyond the table, silence where it cannot say), the table file (hash, format, the train it is
+for), and the decision loop: at an alert the table's target at once, marked as the table's,
+replaced by the what-ifs' when they answer - higher or lower."""
+
+from __future__ import annotations
+
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from tests.instant_tables import G, fake_table
+from tstbi_ros.randomvib.table import (
+    InstantTable,
+    TableError,
+    instant_target,
+    load_table,
+    mismatch,
+)
+from tstbi_ros.safety.advisory import INSTANT_CAUSE
+from tstbi_ros.safety.decider import Decider
+from tstbi_ros.safety.ground import StationRecords
+from tstbi_ros.safety.instant import InstantAdvice, load_instant_advice
+from tstbi_ros.safety.limits import load_limit_set
+from tstbi_ros.safety.lookahead import WhatIf
+from tstbi_ros.safety.policy import CAUTION, REDUCE_SPEED, load_policy
+from tstbi_ros.safety.triggers import AlertSeen
+
+
+def test_lookup_is_conservative_between_grid_points_and_says_when_it_cannot():
+    t = fake_table()
+    floor = 40 / 3.6
+
+    def at(v_kmh, g, site="II"):
+        return instant_target(t, site, v_kmh / 3.6, g * G, 0.99, floor)
+
+    assert math.isnan(at(300, 0.0).target_mps)  # meets: no reduction
+    assert at(300, 0.1).target_mps == pytest.approx(250 / 3.6)
+    assert "instant table" in at(300, 0.1).reason and "250 km/h meets" in at(300, 0.1).reason
+    # between 0.0 and 0.1 g both rows must meet: 300 fails at 0.1 g
+    assert at(300, 0.05).target_mps == pytest.approx(250 / 3.6)
+    # 275 km/h lies between 250 (meets) and 300 (fails at 0.1 g): it must come down to 250
+    assert at(275, 0.1).target_mps == pytest.approx(250 / 3.6)
+    assert math.isnan(at(250, 0.1).target_mps)
+    # 200 km/h is unknown on one index at 0.1 g: never counted as meeting
+    assert math.isnan(at(250, 0.1).target_mps) and at(240, 0.1).target_mps == floor
+    assert at(300, 0.2).target_mps == floor and "no tabulated speed" in at(300, 0.2).reason
+    assert at(300, 0.35).target_mps == floor and "beyond" in at(300, 0.35).reason
+    assert at(150, 0.1) is None  # below the table: it cannot say
+    assert instant_target(t, "II", math.nan, 0.1 * G, 0.99, floor) is None
+    assert math.isnan(at(300, 0.2, "I").target_mps)
+    # the site unknown: the lowest of every class
+    assert at(300, 0.1, "").target_mps == pytest.approx(250 / 3.6)
+
+
+def test_a_table_file_round_trips_and_refuses_edits_and_other_trains(tmp_path):
+    t = fake_table()
+    path = tmp_path / "table.json"
+    digest = t.write(path)
+    back = load_table(path)
+    assert back.sha256 == digest
+    np.testing.assert_array_equal(back.reliability, t.reliability)
+    doc = json.loads(path.read_text())
+    assert doc["target_speed_kmh"]["II"] == [300.0, 250.0, None]
+    assert doc["format"] == "tstbi_ros.instant_table" and doc["version"] == 1
+    doc["reliability"]["II"]["derailment_factor"][2][1] = 0.999  # an edit
+    path.write_text(json.dumps(doc))
+    with pytest.raises(TableError, match=r"table.json.*sha256.*does not match"):
+        load_table(path)
+    assert mismatch(t, ["motor"], load_limit_set()) == ""
+    assert "consist" in mismatch(t, ["motor", "trailer"], load_limit_set())
+    assert "limit set" in mismatch(t, ["motor"], load_limit_set("zeng2015"))
+    t.write(path)
+    kw = dict(limits=load_limit_set(), site="", reliability_target=0.99, floor_mps=11.1)
+    with pytest.raises(TableError, match="not for this train"):
+        load_instant_advice(str(path), cars=["trailer"], **kw)
+    with pytest.raises(TableError, match="site_class = 'V'"):
+        load_instant_advice(str(path), cars=["motor"], **{**kw, "site": "V"})
+    advice, line = load_instant_advice(str(path), cars=["motor"], **kw)
+    assert advice is not None and "sha256" in line
+    assert load_instant_advice("none", cars=["motor"], **kw)[0] is None
+    # the packaged table is for the 8-car consist: another train runs without it, said why
+    other, why = load_instant_advice("default", cars=["motor"], **kw)
+    assert other is None and "not used" in why
+
+
+def _decider(table: InstantTable, lookahead: bool = True):
+    cfg = load_policy()
+    records = StationRecords([("A", 0.0)], 200.0)
+    advice = InstantAdvice(table, "II", cfg.indices.reliability_target, 40 / 3.6)
+    d = Decider(cfg, records, None, lookahead_available=lookahead, instant=advice)
+    return cfg, records, d
+
+
+def _feed(d, records, k, t, accel_y):
+    records.add("A", k, np.zeros(10), np.full(10, accel_y), np.zeros(10))
+    d.ground("A", True, False, t)
+    sample = SimpleNamespace(t_s=t, chainage_m=50.0, speed_mps=300 / 3.6, problem=lambda: "")
+    d.response(sample, t)
+    return d.decide(t)
+
+
+def test_an_alert_gets_the_tables_target_at_once_and_the_what_ifs_replace_it():
+    _cfg, records, d = _decider(fake_table())
+    _feed(d, records, 0, 0.05, 0.1 * G)
+    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
+    adv = d.decide(0.06)
+    assert adv.level == REDUCE_SPEED and adv.target_speed_mps == pytest.approx(250 / 3.6)
+    assert INSTANT_CAUSE in adv.causes and adv.reason.startswith("instant table")
+    # the motion grows before the what-ifs answer: the table's target follows it down
+    adv = _feed(d, records, 10, 0.1, 0.2 * G)
+    assert adv.target_speed_mps == pytest.approx(40 / 3.6) and INSTANT_CAUSE in adv.causes
+    # the what-ifs answer (begun after the alert): 260 km/h, higher than the table's - it
+    # replaces the table's target at once
+    current = WhatIf(300 / 3.6, {"wheel_unloading": 1.1}, False, 0.2, current=True)
+    safe = WhatIf(260 / 3.6, {"wheel_unloading": 0.7}, True, 0.2)
+    d.lookahead_result(260 / 3.6, [current, safe], started_at=0.08)
+    adv = d.decide(0.12)
+    assert adv.level == REDUCE_SPEED and adv.target_speed_mps == pytest.approx(260 / 3.6)
+    assert INSTANT_CAUSE not in adv.causes and "what-if at 300 km/h" in adv.reason
+    assert d.instant_answer() is None  # the table is silent for the rest of this event
+
+
+def test_what_ifs_finding_the_speed_safe_end_the_tables_reduction():
+    _cfg, records, d = _decider(fake_table())
+    _feed(d, records, 0, 0.05, 0.1 * G)
+    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
+    assert INSTANT_CAUSE in d.decide(0.06).causes
+    d.lookahead_result(300 / 3.6, [WhatIf(300 / 3.6, {}, True, 0.2, current=True)], 0.07)
+    adv = d.decide(0.1)  # CAUTION, from which the hold time runs to PROCEED (as without it)
+    assert adv.level == CAUTION and adv.causes == ("instant_replaced",)
+    # a search begun before the alert does not count as its answer
+    _cfg, records, d = _decider(fake_table())
+    _feed(d, records, 0, 0.05, 0.1 * G)
+    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
+    d.decide(0.06)
+    d.lookahead_result(300 / 3.6, [WhatIf(300 / 3.6, {}, True, 0.2, current=True)], 0.04)
+    assert INSTANT_CAUSE in (d.decide(0.1) or d.policy.current).causes
+
+
+def test_no_alert_no_table_target():
+    _cfg, records, d = _decider(fake_table())
+    for k in range(5):
+        _feed(d, records, 10 * k, 0.05 * (k + 1), 0.2 * G)
+    assert d.instant_answer() is None
+    assert INSTANT_CAUSE not in d.policy.current.causes
