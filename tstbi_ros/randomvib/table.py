@@ -429,7 +429,8 @@ def instant_target(
     if v_kmh < speeds[0] - 1e-9:
         return None
     s_idx = [table.sites.index(site)] if site else list(range(len(table.sites)))
-    where = f"site {site or 'any (the lowest)'}, lateral PGA {pga_g:.3f} g"
+    where = f"site {site}" if site else "site class unknown (the lowest of every class)"
+    where += f", lateral PGA {pga_g:.3f} g"
     if pga_g > grid[-1] + 1e-12:
         return InstantAnswer(
             floor_mps,
