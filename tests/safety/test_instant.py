@@ -1,7 +1,8 @@
 """Instant advice from a PEM table: the lookup (conservative between grid points, the floor
-beyond the table, silence where it cannot say), the table file (hash, format, the train it is
-for), and the decision loop: at an alert the table's target at once, marked as the table's,
-replaced by the what-ifs' when they answer - higher or lower."""
+beyond the table, the lowest speed's answer below it, silence on values not finite), the table
+file (hash, format, the train it is for), and the decision loop: at an alert the table's
+target at once, marked as the table's, replaced by the what-ifs' when they answer - higher or
+lower."""
 
 from __future__ import annotations
 
@@ -49,7 +50,9 @@ def test_lookup_is_conservative_between_grid_points_and_says_when_it_cannot():
     assert math.isnan(at(250, 0.1).target_mps) and at(240, 0.1).target_mps == floor
     assert at(300, 0.2).target_mps == floor and "no tabulated speed" in at(300, 0.2).reason
     assert at(300, 0.35).target_mps == floor and "beyond" in at(300, 0.35).reason
-    assert at(150, 0.1) is None  # below the table: it cannot say
+    # below the table its lowest speed answers: a train slowed by the table keeps its target
+    assert at(150, 0.1).target_mps == floor and math.isnan(at(150, 0.0).target_mps)
+    assert at(30, 0.2).target_mps == floor
     assert instant_target(t, "II", math.nan, 0.1 * G, 0.99, floor) is None
     assert math.isnan(at(300, 0.2, "I").target_mps)
     # the site unknown: the lowest of every class
@@ -147,3 +150,16 @@ def test_no_alert_no_table_target():
         _feed(d, records, 10 * k, 0.05 * (k + 1), 0.2 * G)
     assert d.instant_answer() is None
     assert INSTANT_CAUSE not in d.policy.current.causes
+
+
+def test_a_train_the_table_has_slowed_keeps_its_target_until_the_what_ifs_answer():
+    _cfg, records, d = _decider(fake_table(), lookahead=False)
+    _feed(d, records, 0, 0.05, 0.2 * G)
+    d.alert(AlertSeen("accel_threshold", "A", 0.2 * G, 4.0, received_s=0.06))
+    assert d.decide(0.06).target_speed_mps == pytest.approx(40 / 3.6)
+    records.add("A", 10, np.zeros(10), np.full(10, 0.2 * G), np.zeros(10))
+    d.ground("A", True, False, 0.1)
+    slow = SimpleNamespace(t_s=0.1, chainage_m=60.0, speed_mps=100 / 3.6, problem=lambda: "")
+    d.response(slow, 0.1)  # below the table's lowest speed (200 km/h here)
+    assert d.decide(0.1) is None  # nothing changes: the table's 40 km/h stands
+    assert INSTANT_CAUSE in d.policy.current.causes

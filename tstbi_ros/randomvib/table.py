@@ -418,16 +418,15 @@ def instant_target(
     """The table's REDUCE_SPEED target for a train at ``speed_mps`` under a recorded lateral
     PGA: the highest tabulated speed at or below the train's that meets ``target`` in both PGA
     rows around the PGA (every site class's when ``site`` is '': the lowest); the train's speed
-    meets it only when both tabulated speeds around it do. A PGA beyond the table, or no
+    meets it only when both tabulated speeds around it do (below the table, when its lowest
+    does: a train slowed by the table's own target keeps it). A PGA beyond the table, or no
     tabulated speed meeting the target: ``floor_mps`` (the look-ahead's lowest candidate).
-    None: the table cannot say (a speed below its lowest, or a value not finite)."""
+    None: the table cannot say (a value not finite)."""
     g = 9.80665
     if not (math.isfinite(speed_mps) and math.isfinite(pga_lateral_mps2)):
         return None
     v_kmh, pga_g = speed_mps * 3.6, pga_lateral_mps2 / g
     speeds, grid = table.speeds_kmh, table.pga_g
-    if v_kmh < speeds[0] - 1e-9:
-        return None
     s_idx = [table.sites.index(site)] if site else list(range(len(table.sites)))
     where = f"site {site}" if site else "site class unknown (the lowest of every class)"
     where += f", lateral PGA {pga_g:.3f} g"

@@ -22,8 +22,8 @@ from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, PROCEED, REDUCE_SPEED,
 
 INSTANT_CAUSE = "instant_table"  # a provisional target (the PEM table's) the what-ifs replace
 REPLACED_REASON = (
-    "the what-ifs have replaced the instant table's target: the current speed is safe "
-    "(PROCEED after the hold time)"
+    "the instant table's target no longer stands (the what-ifs have answered, or the alert "
+    "has ended) and nothing else asks for a reduction: PROCEED after the hold time"
 )
 
 
