@@ -452,9 +452,22 @@ def _pem_sweep(ns: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+QUICK_TABLE = {
+    "speeds_kmh": (250.0, 300.0),
+    "pga_g": (0.0, 0.1, 0.2),
+    "sites": ("II",),
+    "cars": ("motor", "trailer"),
+    "irregularity_bins": 8,
+    "ground_bins": 8,
+    "ground_dense_bins": 8,
+    "seconds": 2.5,
+}
+
+
 def _pem_table(ns: argparse.Namespace) -> int:
     """The instant-advice table of the bridge and consist (``randomvib/table.py``)."""
     import math
+    from dataclasses import replace
 
     from tstbi_ros.progress import bar
     from tstbi_ros.randomvib.sweep import sweep_executor
@@ -468,6 +481,8 @@ def _pem_table(ns: argparse.Namespace) -> int:
         limit_set=ns.limit_set,
         reliability_target=load_policy().indices.reliability_target,
     )
+    if ns.quick:  # a check of the machinery, not a table to advise on
+        spec = replace(spec, **QUICK_TABLE)
     cases = spec.cases()
     out = Path(ns.out or "out/pem-table/instant_table.json")
     with (
@@ -925,7 +940,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cars", default="", help="car kinds front to back, comma separated")
     p.add_argument("--no-irregularity", action="store_true", help="the earthquake alone")
     p.add_argument("--check-mc", action="store_true", help="PEM against Monte Carlo")
-    p.add_argument("--quick", action="store_true", help="the reduced Monte Carlo case")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="the reduced Monte Carlo case; with --table a small table (2 cars, 2.5 s, 2 speeds)",
+    )
     p.add_argument("--paths", type=int, default=None, help="Monte Carlo sample paths")
     p.add_argument("--sweep", choices=("speed", "pga", "pier-height"), default=None)
     p.add_argument(

@@ -4,9 +4,12 @@ for the default train, bridge and limits, intact, and says what the paper's tren
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
+from tests.conftest import tstbi
 from tstbi_ros.randomvib.pem import PemCase, index_reliability, integrate_case
 from tstbi_ros.randomvib.table import (
     TABLE_INDICES,
@@ -62,3 +65,16 @@ def test_the_packaged_table_is_intact_for_the_default_train_and_follows_the_tren
     # every reliability falls (or holds) with PGA at every speed
     r = np.nan_to_num(table.reliability, nan=0.0)
     assert np.all(np.diff(r, axis=3) <= 1e-9)
+
+
+def test_the_table_command_writes_a_table_the_safety_loop_reads(tmp_path):
+    """``tstbi pem --table --quick``: the command's path (worker processes, the file, the hash
+    it prints) on a small table."""
+    path = tmp_path / "table.json"
+    out = tstbi("pem", "--table", "--quick", "--workers", "2", "--out", str(path), "--json",
+                timeout=600, check=True)  # fmt: skip
+    doc = json.loads(out.stdout)
+    table = load_table(path)
+    assert doc["sha256"] == table.sha256 and doc["crossings"] == 2 * (1 + 1)
+    assert list(doc["target_speed_kmh"]["II"]) == ["0", "0.1", "0.2"]
+    assert mismatch(table, ["motor", "trailer"], load_limit_set()) == ""

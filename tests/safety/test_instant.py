@@ -163,3 +163,33 @@ def test_a_train_the_table_has_slowed_keeps_its_target_until_the_what_ifs_answer
     d.response(slow, 0.1)  # below the table's lowest speed (200 km/h here)
     assert d.decide(0.1) is None  # nothing changes: the table's 40 km/h stands
     assert INSTANT_CAUSE in d.policy.current.causes
+
+
+def test_the_lateral_peak_is_read_on_the_sample_clock():
+    """Samples received ahead of the model do not count (a replay reads the same whenever they
+    arrive), nor do missing ones; blocks let go of keep their peak."""
+    y = np.zeros(100)
+    y[30], y[75] = 1.0, -3.0
+    for keep_s in (120.0, 0.2):
+        records = StationRecords([("A", 0.0), ("B", 100.0)], 200.0, keep_s=keep_s)
+        for k in range(0, 100, 10):
+            records.add("A", k, np.zeros(10), y[k : k + 10], np.zeros(10))
+            records.add("B", k, np.zeros(10), np.full(10, np.nan), np.zeros(10))
+        if keep_s > 1:
+            assert records.peak_lateral_until_mps2(0.10) == 0.0  # samples 0..20
+            assert records.peak_lateral_until_mps2(0.15) == 1.0  # sample 30
+            assert records.peak_lateral_until_mps2(0.37) == 1.0  # sample 74: not yet 75
+        assert records.peak_lateral_until_mps2(0.375) == 3.0
+        assert records.peak_lateral_until_mps2(0.49) == 3.0
+    for k in range(100, 200, 10):  # 0.5 s more: the first blocks are let go
+        records.add("A", k, np.zeros(10), np.zeros(10), np.zeros(10))
+    assert records.peak_lateral_until_mps2(0.99) == 3.0
+
+
+def test_an_alert_acts_from_its_trigger_time_on_the_sample_clock():
+    _cfg, records, d = _decider(fake_table())
+    _feed(d, records, 0, 0.05, 0.1 * G)
+    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06, trigger_model_s=0.09))
+    assert d.instant_answer() is None  # received before the model reached its trigger time
+    _feed(d, records, 10, 0.1, 0.1 * G)
+    assert d.instant_answer().target_mps == pytest.approx(250 / 3.6)

@@ -425,11 +425,12 @@ class SafetyNode(Node):
                 self.faults.report(topic, msg.station_id, f"pga_mps2 = {pga}")
                 pga = math.inf  # an alert is never weakened by a bad value: every rule fires
             i = self.station_index.get(msg.station_id)
-            arrival = math.nan
+            arrival = fired_model = math.nan
             if i is not None and msg.station_id in self.epoch_s:
                 fired = msg.trigger_time.sec + 1e-9 * msg.trigger_time.nanosec
+                fired_model = fired - self.epoch_s[msg.station_id]
                 arrival = alert_arrival_s(
-                    fired - self.epoch_s[msg.station_id],
+                    fired_model,
                     i,
                     tuple(self.records.chainages),
                     self.scenario.wave_delays_s,
@@ -442,6 +443,7 @@ class SafetyNode(Node):
                 float(msg.jma_intensity),
                 arrival,
                 self._now(),
+                fired_model,
             )
             self.decider.alert(a)
             self.get_logger().info(

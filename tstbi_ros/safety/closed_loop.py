@@ -132,6 +132,7 @@ def run_closed_loop(
                     a.jma_intensity,
                     arrival,
                     t_block,
+                    a.sample_index / fs,
                 )
             )
         engine.add_block(b.station_id, b.first_sample_index, b.y, b.z)
@@ -146,7 +147,8 @@ def run_closed_loop(
             )
             request = decider.response(sample, o.t_s, status=engine.status, detail=engine.detail)
             if request is not None and instant is not None and decider.alerts:
-                answer = instant.answer(sample.speed_mps, records.peak_lateral_mps2())
+                pga = records.peak_lateral_until_mps2(o.t_s)
+                answer = instant.answer(sample.speed_mps, pga)
                 result.instants.append((o.t_s, sample.speed_mps, answer))
             if request is not None:  # answered at once: as if computed in no time
                 found, tried = lookahead.target_speed(

@@ -116,10 +116,10 @@ class Decider:
             self.index_conds = []
             return None
         self.speed_mps = sample.speed_mps  # (checked finite by problem())
+        self.last_model_time = self.model_time = sample.t_s
         if self.monitor is None:
             self.index_conds = []
             return None
-        self.last_model_time = self.model_time = sample.t_s
         try:
             self.states = self.monitor.update(sample)
         except ValueError as exc:  # sizes changed, irregular sampling: not trusted
@@ -212,14 +212,23 @@ class Decider:
         self.alerts = [(at, a) for at, a in self.alerts if now - at <= life]
 
     def instant_answer(self) -> InstantAnswer | None:
-        """The instant table's answer while it stands for the what-ifs: an alert active and no
-        look-ahead begun after the earliest active alert has answered (None otherwise, or
-        when the table cannot say)."""
+        """The instant table's answer while it stands for the what-ifs: an alert active, the
+        model at or past its trigger time, and no look-ahead begun after the earliest active
+        alert answered (None otherwise, or when the table cannot say). The train's speed and
+        the lateral peak are the model's at its time: what the table sends follows the
+        seismograph samples, not when messages arrive."""
         if self.instant is None or not self.alerts:
             return None
         if self.lookahead_since >= min(at for at, _ in self.alerts):
             return None
-        return self.instant.answer(self.speed_mps, self.records.peak_lateral_mps2())
+        # on the sample clock: from the model time an alert fired, the peak up to the model time
+        if not any(
+            math.isnan(a.trigger_model_s) or a.trigger_model_s <= self.model_time
+            for _, a in self.alerts
+        ):  # (NaN: fired at an unknown time - at once)
+            return None
+        pga = self.records.peak_lateral_until_mps2(self.model_time)
+        return self.instant.answer(self.speed_mps, pga)
 
     def health(self, now: float) -> Health:
         fs = self.cfg.fail_safe

@@ -16,6 +16,7 @@ look-ahead reads NaN as zero acceleration (the model's gap rule). The forecast:
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -48,7 +49,12 @@ class StationRecords:
         hold = round(recovery_hold_s * sample_rate_hz)
         self._inputs = [StationInput(sid, sample_rate_hz, window, hold) for sid in self.ids]
         self._peak_h = [0.0] * len(stations)  # largest horizontal |a| so far, per station
-        self._peak_y = [0.0] * len(stations)  # largest lateral |a_y| so far, per station
+        # per station and kept block: its end (sample index, exclusive), |a_y| and the running
+        # peak of |a_y| through it; the running peak of the blocks let go
+        self._lat_end: list[list[int]] = [[] for _ in stations]
+        self._lat_abs: list[list[np.ndarray]] = [[] for _ in stations]
+        self._lat_cum: list[list[float]] = [[] for _ in stations]
+        self._lat_gone = [0.0] * len(stations)
 
     @property
     def _next(self) -> list[int]:
@@ -113,21 +119,42 @@ class StationRecords:
         h = np.hypot(block[:, 0], block[:, 1])
         if np.isfinite(h).any():
             self._peak_h[i] = max(self._peak_h[i], float(np.nanmax(h)))
-            self._peak_y[i] = max(self._peak_y[i], float(np.nanmax(np.abs(block[:, 1]))))
+        lateral = np.abs(block[:, 1])
+        block_peak = float(np.nanmax(lateral)) if np.isfinite(lateral).any() else 0.0
+        cum = self._lat_cum[i]
+        cum.append(max(cum[-1] if cum else self._lat_gone[i], block_peak))
+        self._lat_end[i].append(first_index + block.shape[0])
+        self._lat_abs[i].append(lateral)
         kept = self._inputs[i].next_index - self._base[i]
         while kept - self._xyz[i][0].shape[0] >= self.keep:
             kept -= self._xyz[i][0].shape[0]
             self._base[i] += self._xyz[i].pop(0).shape[0]
+            self._lat_gone[i] = cum.pop(0)
+            self._lat_end[i].pop(0)
+            self._lat_abs[i].pop(0)
 
     def peak_horizontal_mps2(self) -> float:
         """The largest horizontal acceleration (vector sum of x and y) any station has
         recorded so far (missing samples do not count)."""
         return max(self._peak_h, default=0.0)
 
-    def peak_lateral_mps2(self) -> float:
-        """The largest lateral (cross-line, y) acceleration any station has recorded so far
-        (missing samples do not count): the PGA of the papers and the instant table."""
-        return max(self._peak_y, default=0.0)
+    def peak_lateral_until_mps2(self, t_s: float) -> float:
+        """The largest lateral (cross-line, y) acceleration any station has recorded at
+        record times up to ``t_s`` (the sample clock: samples received ahead of it do not
+        count, so a replay reads the same whenever they arrived; missing samples do not
+        count): the PGA of the papers and of the instant table."""
+        n = math.floor(t_s * self.fs + 1e-9) + 1  # samples 0 .. n - 1
+        peak = 0.0
+        for i in range(len(self.ids)):
+            ends, cum = self._lat_end[i], self._lat_cum[i]
+            j = bisect.bisect_right(ends, n) - 1  # the last block wholly before n
+            peak = max(peak, cum[j] if j >= 0 else self._lat_gone[i])
+            if j + 1 < len(ends):  # the block n falls in
+                lateral = self._lat_abs[i][j + 1]
+                part = lateral[: max(0, n - (ends[j + 1] - lateral.size))]
+                if np.isfinite(part).any():
+                    peak = max(peak, float(np.nanmax(part)))
+        return peak
 
     def samples(self, i: int) -> np.ndarray:
         return np.concatenate(self._xyz[i]) if self._xyz[i] else np.zeros((0, 3))

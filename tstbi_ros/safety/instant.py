@@ -3,10 +3,11 @@
 what-ifs compute; the first what-if answer begun after the alert replaces it.
 
 The table is looked up with the train's speed and the largest lateral (cross-line) ground
-acceleration any station has recorded so far - the table's PGA is the lateral component's, as
-the papers' - for the bridge's site class ('' when unknown: the lowest reliability of every
-class). Its target is the highest tabulated speed meeting the policy's target reliability; no
-tabulated speed, or a PGA beyond the table: the look-ahead's lowest candidate speed.
+acceleration any station has recorded up to the model's time (the sample clock) - the table's
+PGA is the lateral component's, as the papers' - for the bridge's site class ('' when
+unknown: the lowest reliability of every class). Its target is the highest tabulated speed
+meeting the policy's target reliability; no tabulated speed, or a PGA beyond the table: the
+look-ahead's lowest candidate speed.
 """
 
 from __future__ import annotations

@@ -46,6 +46,7 @@ class AlertSeen:
     jma_intensity: float
     arrival_model_s: float = math.nan  # model time its motion reaches the bridge; NaN unknown
     received_s: float = -math.inf  # when the decision loop received it (its own clock)
+    trigger_model_s: float = math.nan  # model time of the sample that fired it; NaN unknown
 
 
 def alert_arrival_s(
