@@ -73,6 +73,16 @@ def test_a_table_file_round_trips_and_refuses_edits_and_other_trains(tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(TableError, match=r"table.json.*sha256.*does not match"):
         load_table(path)
+    del doc["speeds_kmh"]  # a file made by hand, with a matching hash, but a field missing
+    from tstbi_ros.randomvib.table import content_hash
+
+    doc["sha256"] = content_hash(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(TableError, match=r"table.json: 'speeds_kmh': missing or malformed"):
+        load_table(path)
+    path.write_text("{")
+    with pytest.raises(TableError, match="not JSON"):
+        load_table(path)
     assert mismatch(t, ["motor"], load_limit_set()) == ""
     assert "consist" in mismatch(t, ["motor", "trailer"], load_limit_set())
     assert "limit set" in mismatch(t, ["motor"], load_limit_set("zeng2015"))

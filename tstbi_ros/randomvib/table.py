@@ -335,9 +335,14 @@ def load_table(path: Path | str | None = None) -> InstantTable:
             f"sha256 = {doc.get('sha256')!r} does not match its content ({digest}): edited or "
             "damaged",
         )
-    speeds = np.asarray(doc["speeds_kmh"], float)
-    pga = np.asarray(doc["pga_g"], float)
-    sites, indices = tuple(doc["sites"]), tuple(doc["indices"])
+    try:
+        speeds = np.asarray(doc["speeds_kmh"], float)
+        pga = np.asarray(doc["pga_g"], float)
+        sites, indices = tuple(doc["sites"]), tuple(doc["indices"])
+        if not isinstance(doc["inputs"], dict):
+            raise TypeError("inputs")
+    except (KeyError, TypeError, ValueError) as exc:
+        raise _fail(source, f"{exc}: missing or malformed") from None
     for name, grid, unit in (("speeds_kmh", speeds, "km/h"), ("pga_g", pga, "g")):
         if grid.ndim != 1 or grid.size == 0 or np.any(np.diff(grid) <= 0):
             raise _fail(source, f"{name} = {grid.tolist()} {unit}: increasing values needed")
