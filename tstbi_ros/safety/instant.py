@@ -25,8 +25,6 @@ from tstbi_ros.randomvib.table import (
 )
 from tstbi_ros.safety.limits import LimitSet
 
-INSTANT_CAUSE = "instant_table"  # the advisory cause of a table's target
-
 
 @dataclass(frozen=True)
 class InstantAdvice:
