@@ -5,9 +5,12 @@ and on the early-warning scenario at 0.225 g lateral (``EARLY_WARNING_PGA_G``), 
 times each, and reads each run's bag:
 
 - ``time_to_target_s``: wall time from the first earthquake alert (its publication stamp) to
-  the first advisory that carries a look-ahead target (a REDUCE_SPEED with a finite target,
-  or a STOP with the cause ``lookahead``: no candidate is safe) - the decision the physics
-  gives, and how late; NaN when none came;
+  the first advisory that carries a look-ahead target (a REDUCE_SPEED with a finite target
+  not the instant table's, or a STOP with the cause ``lookahead``: no candidate is safe) -
+  the decision the physics gives, and how late; NaN when none came;
+- ``time_to_instant_target_s``: the same to the first REDUCE_SPEED with the instant table's
+  target (cause ``instant_table``; NaN when the table did not speak: the what-ifs answered
+  first, or the train's speed met its target);
 - ``time_to_first_answer_s``, ``first_answer_target_kmh``, ``searches_answered``: when the
   first search answered (the safety node's ``/diagnostics`` carry each answer's wall time and
   target), what it said, and how many answered in the run - a search whose answer changes no
@@ -31,6 +34,7 @@ from pathlib import Path
 
 from tstbi_ros import jsonout
 from tstbi_ros.bench.common import TSTBI, ros_environment
+from tstbi_ros.safety.advisory import INSTANT_CAUSE
 
 SAFETY = ("derailment_factor", "wheel_unloading", "wheelset_lateral_force")
 # The early-warning runs' lateral PGA: the largest at which the decisions taken at once
@@ -45,7 +49,7 @@ def measure_run(bag: Path) -> dict:
     from rosbags.highlevel import AnyReader
 
     alert_at = math.nan
-    target_at = math.nan
+    target_at = instant_at = math.nan
     advisories = []
     answers: dict[int, dict] = {}  # the safety node's look-ahead answers, by count
     last = None
@@ -68,11 +72,15 @@ def measure_run(bag: Path) -> dict:
                             "reason": m.reason,
                         }
                     )
-                # a target comes only from the look-ahead; its STOP has the cause "lookahead"
+                # a target comes from the look-ahead (its STOP has the cause "lookahead") or,
+                # until it answers, from the instant table (cause "instant_table")
+                instant = INSTANT_CAUSE in list(m.causes)
                 has_target = m.level == 2 and math.isfinite(m.target_speed_mps)
                 no_speed = m.level == 3 and "lookahead" in list(m.causes)
-                if math.isnan(target_at) and (has_target or no_speed):
+                if math.isnan(target_at) and ((has_target and not instant) or no_speed):
                     target_at = stamp
+                if math.isnan(instant_at) and has_target and instant:
+                    instant_at = stamp
             elif conn.topic == "/diagnostics":
                 for st in m.status:
                     kv = {v.key: v.value for v in st.values}
@@ -88,6 +96,7 @@ def measure_run(bag: Path) -> dict:
                 peaks[ix.name] = ix.peak_value / ix.peak_limit
     return {
         "time_to_target_s": target_at - alert_at,
+        "time_to_instant_target_s": instant_at - alert_at,
         "time_to_first_answer_s": float(first["lookahead_last_answer_s"]) - alert_at
         if first
         else math.nan,
@@ -172,7 +181,8 @@ def _line(key: str, run: dict) -> str:
     peaks = ", ".join(f"{n} {100 * v:.0f} %" for n, v in run.get("peak_over_limit", {}).items())
     return (
         f"{key} run {run['run']}: exit {run['exit']}, time to target "
-        f"{run.get('time_to_target_s', math.nan):.2f} s, first answer after "
+        f"{run.get('time_to_target_s', math.nan):.2f} s (instant table's "
+        f"{run.get('time_to_instant_target_s', math.nan):.2f} s), first answer after "
         f"{run.get('time_to_first_answer_s', math.nan):.2f} s "
         f"({run.get('first_answer_target_kmh', math.nan):.0f} km/h, "
         f"{run.get('searches_answered', 0)} answered), peaks {peaks}"

@@ -366,3 +366,22 @@ class StreamingEngine:
             self._update_status()
         self.ground.discard_before(self.sim.t)
         return out
+
+
+def load_kernels(
+    modal: ModalStructure,
+    consist: Consist,
+    stations: list[tuple[str, float]],
+    sample_rate_hz: float,
+    **engine_args,
+) -> None:
+    """Load every compiled kernel a stream's first steps use (compile them, on an empty
+    numba cache: ~10 s) on a scratch engine with the ground at rest for 0.3 s. The simulator
+    node does this before it subscribes, so that the stream does not begin before the model
+    can keep up with it."""
+    engine = StreamingEngine(modal, consist, stations, sample_rate_hz, **engine_args)
+    rest = np.zeros(round(0.3 * sample_rate_hz))
+    for sid, _ in stations:
+        engine.add_block(sid, 0, rest, rest)
+        engine.end_station(sid)
+    engine.advance()

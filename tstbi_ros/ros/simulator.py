@@ -26,7 +26,7 @@ from tstbi_ros.control.train_state import train_state_problem
 from tstbi_ros.groundmotion.blockcheck import is_end_marker
 from tstbi_ros.groundmotion.scenario import load_layout
 from tstbi_ros.model.basis import default_modal
-from tstbi_ros.model.engine import STATUS_DIVERGED, STATUS_OK, StreamingEngine
+from tstbi_ros.model.engine import STATUS_DIVERGED, STATUS_OK, StreamingEngine, load_kernels
 from tstbi_ros.model.irregularity import line_irregularity
 from tstbi_ros.model.simulation import DEFAULT_DT_S
 from tstbi_ros.model.train import build_consist
@@ -88,11 +88,8 @@ class SimulatorNode(Node):
                 seed=p["irregularity_seed"],
             )
         every = max(1, round(1.0 / (p["publish_rate_hz"] * p["dt_s"])))
-        self.engine = StreamingEngine(
-            modal,
-            self.consist,
-            [(s.station_id, s.chainage_m) for s in scenario.stations],
-            scenario.sample_rate_hz,
+        stations = [(s.station_id, s.chainage_m) for s in scenario.stations]
+        engine_args = dict(
             start_m=p["start_m"],
             speed_mps=p["speed_kmh"] / 3.6,
             irregularity=irr,
@@ -102,6 +99,12 @@ class SimulatorNode(Node):
             output_every=every,
             reorder_window_s=p["reorder_window_s"],
             recovery_hold_s=p["recovery_hold_s"],
+        )
+        # the kernels loaded (compiled, on an empty cache) before the node subscribes: the
+        # ground-motion node waits for its subscribers, so the stream does not begin early
+        load_kernels(modal, self.consist, stations, scenario.sample_rate_hz, **engine_args)
+        self.engine = StreamingEngine(
+            modal, self.consist, stations, scenario.sample_rate_hz, **engine_args
         )
         self.max_speed_mps = max_train_speed_mps()
         self.faults = InputFaults(self.get_logger())

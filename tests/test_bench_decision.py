@@ -1,0 +1,46 @@
+"""The decision bench's reading of a run: the look-ahead's target and the instant table's are
+timed apart (a table's REDUCE_SPEED is not the physics' answer)."""
+
+from __future__ import annotations
+
+import math
+
+from rclpy.serialization import serialize_message
+from tstbi_msgs.msg import EarthquakeAlert, SpeedAdvisory
+
+from tstbi_ros.bag import BagWriter
+from tstbi_ros.bag.msgdef import message_definition
+from tstbi_ros.bag.qos import qos_dict
+from tstbi_ros.bench.decision import measure_run
+
+
+def _stamped(msg, t: float):
+    msg.header.stamp.sec = int(t)
+    msg.header.stamp.nanosec = round((t - int(t)) * 1e9)
+    return msg
+
+
+def _advisory(t: float, level: int, target_kmh: float, causes: list[str]) -> SpeedAdvisory:
+    m = _stamped(SpeedAdvisory(), t)
+    m.level, m.target_speed_mps, m.causes = level, target_kmh / 3.6, causes
+    return m
+
+
+def test_the_instant_tables_target_is_timed_apart_from_the_lookaheads(tmp_path):
+    bag = tmp_path / "bag"
+    with BagWriter(bag) as w:
+        for topic, kind in (
+            ("/earthquake_alert", "tstbi_msgs/msg/EarthquakeAlert"),
+            ("/speed_advisory", "tstbi_msgs/msg/SpeedAdvisory"),
+        ):
+            w.add_topic(topic, message_definition(kind), [qos_dict()])
+        msgs = [
+            ("/earthquake_alert", _stamped(EarthquakeAlert(), 10.0)),
+            ("/speed_advisory", _advisory(10.4, 2, 275.0, ["instant_table"])),
+            ("/speed_advisory", _advisory(10.8, 2, 260.0, ["wheelset_lateral_force"])),
+        ]
+        for k, (topic, m) in enumerate(msgs):
+            w.write(topic, serialize_message(m), (k + 1) * 1000)
+    run = measure_run(bag)
+    assert math.isclose(run["time_to_instant_target_s"], 0.4, abs_tol=1e-6)
+    assert math.isclose(run["time_to_target_s"], 0.8, abs_tol=1e-6)
