@@ -330,10 +330,15 @@ def _cmd_check(ns: argparse.Namespace, extra: list[str]) -> int:
     return EXIT_OK
 
 
+def _pem_cars(ns: argparse.Namespace) -> tuple[str, ...] | None:
+    """``--cars K,K``: the car kinds front to back (None: the consist file's)."""
+    return tuple(c.strip() for c in ns.cars.split(",") if c.strip()) if ns.cars else None
+
+
 def _pem_case(ns: argparse.Namespace):
     from tstbi_ros.randomvib.pem import PemCase
 
-    cars = tuple(c.strip() for c in ns.cars.split(",") if c.strip()) if ns.cars else None
+    cars = _pem_cars(ns)
     return PemCase(
         speed_kmh=ns.speed,
         site=ns.site,
@@ -474,9 +479,8 @@ def _pem_table(ns: argparse.Namespace) -> int:
     from tstbi_ros.randomvib.table import TableSpec, build_table
     from tstbi_ros.safety.policy import load_policy
 
-    cars = tuple(c.strip() for c in ns.cars.split(",") if c.strip()) if ns.cars else None
     spec = TableSpec(
-        cars=cars,
+        cars=_pem_cars(ns),
         pier_height_m=ns.pier_height,
         limit_set=ns.limit_set,
         reliability_target=load_policy().indices.reliability_target,

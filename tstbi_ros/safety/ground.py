@@ -49,10 +49,9 @@ class StationRecords:
         hold = round(recovery_hold_s * sample_rate_hz)
         self._inputs = [StationInput(sid, sample_rate_hz, window, hold) for sid in self.ids]
         self._peak_h = [0.0] * len(stations)  # largest horizontal |a| so far, per station
-        # per station and kept block: its end (sample index, exclusive), |a_y| and the running
-        # peak of |a_y| through it; the running peak of the blocks let go
+        # per station and kept block (as _xyz): its end (sample index, exclusive) and the
+        # running peak of |a_y| through it; the running peak of the blocks let go
         self._lat_end: list[list[int]] = [[] for _ in stations]
-        self._lat_abs: list[list[np.ndarray]] = [[] for _ in stations]
         self._lat_cum: list[list[float]] = [[] for _ in stations]
         self._lat_gone = [0.0] * len(stations)
 
@@ -124,14 +123,12 @@ class StationRecords:
         cum = self._lat_cum[i]
         cum.append(max(cum[-1] if cum else self._lat_gone[i], block_peak))
         self._lat_end[i].append(first_index + block.shape[0])
-        self._lat_abs[i].append(lateral)
         kept = self._inputs[i].next_index - self._base[i]
         while kept - self._xyz[i][0].shape[0] >= self.keep:
             kept -= self._xyz[i][0].shape[0]
             self._base[i] += self._xyz[i].pop(0).shape[0]
             self._lat_gone[i] = cum.pop(0)
             self._lat_end[i].pop(0)
-            self._lat_abs[i].pop(0)
 
     def peak_horizontal_mps2(self) -> float:
         """The largest horizontal acceleration (vector sum of x and y) any station has
@@ -150,7 +147,7 @@ class StationRecords:
             j = bisect.bisect_right(ends, n) - 1  # the last block wholly before n
             peak = max(peak, cum[j] if j >= 0 else self._lat_gone[i])
             if j + 1 < len(ends):  # the block n falls in
-                lateral = self._lat_abs[i][j + 1]
+                lateral = np.abs(self._xyz[i][j + 1][:, 1])
                 part = lateral[: max(0, n - (ends[j + 1] - lateral.size))]
                 if np.isfinite(part).any():
                     peak = max(peak, float(np.nanmax(part)))
