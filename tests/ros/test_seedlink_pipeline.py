@@ -159,9 +159,9 @@ def test_a_live_station_falling_silent_during_an_alert_stops_the_train(tmp_path,
     after the alerts (1.99 s) and before the indices would stop the train (3.08 s). The
     simulator cannot advance without that station's motion; the safety node must stop the
     train for the lost input itself - a STOP whose cause is the silence, latched, naming no
-    index - and nothing below STOP after it (measured: REDUCE_SPEED at 2.15 s from the lateral
-    force's reliability, then STOP "no GroundMotion for 0.51 s from GM08 during an
-    earthquake alert" at the simulator's model time 2.19 s)."""
+    index - and nothing below STOP after it (measured: REDUCE_SPEED at the 1.35 s alert, the
+    reliability unknown so early in the run, then STOP "no GroundMotion for 0.51 s from GM08
+    during an earthquake alert")."""
     files, streams = _station_files(tmp_path)
     silent_from = 2.3
     records = sorted(

@@ -70,20 +70,46 @@ def test_never_proceed_before_the_pipeline_is_healthy():
     ],
 )
 def test_index_triggers(kw, level):
-    c = index_conditions([state(**kw)], CFG)
+    c = index_conditions([state(**kw)], CFG, alert_active=True)
     assert max((x.level for x in c), default=PROCEED) == level
     if level > PROCEED:
         assert "wheel_unloading" in c[0].reason
 
 
-def test_unknown_reliability_acts_only_during_an_alert():
-    """Too few degrees of freedom for a reliability: without an alert the index values and
-    their predicted extremes act alone; during an alert it is at least CAUTION."""
+@pytest.mark.parametrize(
+    ("kw", "level"),
+    [
+        ({"ratio": 1.05}, STOP),
+        ({"ratio": 0.92}, REDUCE_SPEED),
+        ({"pred": 1.1}, REDUCE_SPEED),
+        ({"rel": 0.95}, PROCEED),
+        ({"ratio": 0.75}, CAUTION),
+        ({"pred": 0.85}, CAUTION),
+        ({"rel": 0.998}, PROCEED),
+    ],
+)
+def test_without_an_alert_the_reliability_is_not_acted_on(kw, level):
+    """Without an alert the index values and their predicted extremes act alone: the
+    calibrated bound reads below the target from the track irregularity alone."""
+    c = index_conditions([state(**kw)], CFG)
+    assert max((x.level for x in c), default=PROCEED) == level
+
+
+def test_an_unknown_reliability_during_an_alert_reduces_speed_to_the_lookahead_target():
+    """Too few degrees of freedom for a reliability: during an alert REDUCE_SPEED (the
+    policy's ``reliability_unknown_during_alert``) to the look-ahead's target, pending
+    without one; without an alert nothing."""
     unknown = state(rel=math.nan, pred=0.2)
     assert index_conditions([unknown], CFG) == []
-    c = index_conditions([unknown], CFG, alert_active=True)
-    assert [x.cause for x in c] == ["reliability_unknown"] and c[0].level == CAUTION
-    assert "wheel_unloading" in c[0].reason
+    c = index_conditions([unknown], CFG, 72.0, alert_active=True)
+    assert [x.cause for x in c] == ["reliability_unknown"] and c[0].level == REDUCE_SPEED
+    assert c[0].target_speed_mps == 72.0 and "wheel_unloading" in c[0].reason
+    pending = index_conditions([unknown], CFG, alert_active=True)[0]
+    assert pending.level == REDUCE_SPEED and math.isnan(pending.target_speed_mps)
+    # a CAUTION policy carries no target
+    caution = replace(CFG, fail_safe=replace(CFG.fail_safe, reliability_unknown_during_alert=1))
+    c = index_conditions([unknown], caution, 72.0, alert_active=True)
+    assert c[0].level == CAUTION and math.isnan(c[0].target_speed_mps)
     # the value still acts whatever the reliability
     assert max(x.level for x in index_conditions([state(rel=math.nan, ratio=1.1)], CFG)) == STOP
 

@@ -68,10 +68,11 @@ def test_forecast_from_a_station_up_the_line():
 def test_early_warning_closed_loop_keeps_the_indices_within_limits():
     """Issue 6: the train at 300 km/h meets El Centro on the bridge (Zeng et al.'s 2015 case) with
     18 s of warning from a station up the line: 0.225 g lateral (0.3 g on its larger, along-
-    line component). At constant speed it exceeds its limits; in closed loop the look-ahead's
-    what-ifs on the forecast motion ask for REDUCE_SPEED, then STOP, before the train reaches
-    the bridge, and the peaks stay within the limits (at 0.3 g lateral they do not: H 113 %).
-    Decisions at once (no compute latency): ~2 min of one core."""
+    line component). At constant speed it exceeds its limits; in closed loop the alert
+    reduces the speed at once (the reliability is unknown: the simulator has run for 1.4 s)
+    to the look-ahead's target, the what-ifs on the forecast motion lower it again before the
+    train reaches the bridge, and the peaks stay within the limits (at 0.3 g lateral they do
+    not). Decisions at once (no compute latency): ~1 min of one core."""
     from tstbi_ros.safety.closed_loop import compare_loops
 
     res = compare_loops(scenario="early_warning", pga_g=0.225, speed_kmh=300.0)
@@ -81,10 +82,14 @@ def test_early_warning_closed_loop_keeps_the_indices_within_limits():
     assert max(open_["peak_ratios"][k] for k in safety) > 1.0, open_["peak_ratios"]
     assert all(closed["peak_ratios"][k] < 1.0 for k in safety), closed["peak_ratios"]
     acts = [a for a in closed["advisories"] if a["level"] in ("REDUCE_SPEED", "STOP")]
-    # the first action: the what-if at the current speed, long before the train is on the
-    # bridge (it would reach it at 18 s)
-    assert acts and acts[0]["model_time_s"] < 10.0 and "what-if" in acts[0]["reason"], acts
-    assert closed["final_speed_kmh"] < 250.0  # braking did the work
+    alert_s = 1.4  # the early station's 40 gal alert
+    assert acts and math.isclose(acts[0]["model_time_s"], alert_s, abs_tol=0.02), acts
+    assert "reliability unknown during an alert" in acts[0]["reason"], acts[0]
+    assert acts[0]["target_speed_kmh"] == 260.0  # the look-ahead's, answered at once here
+    # the what-if at the current speed asks for more, long before the train is on the bridge
+    # (it would reach it at 18 s)
+    assert any(a["model_time_s"] < 10.0 and "what-if" in a["reason"] for a in acts), acts
+    assert closed["final_speed_kmh"] < 260.0  # braking did the work
     assert_instant_never_above_the_what_ifs(res)
 
 

@@ -14,10 +14,10 @@ evolutionary form, as the PEM paper's eq. 35 assumes); ``modulation_unknown`` re
 with the stationary estimator, for information: no estimator foresees from the past alone a rise it
 does not know of (``worst_margin`` does not include them). Predictions the estimator declines (too
 few degrees of freedom: NaN) are counted per case as ``unknown``. ``point_estimate``: the same
-cases for the estimator without its bound (``bounded`` false), which the safety node runs
-(``node_estimator``). ``worst_margin`` is min(observed - predicted) over the bins with predicted R
->= 0.9 (where the policy acts); ``conservative``: the bins' 95 % upper bounds are all at or above
-their predictions.
+cases for the estimator without its bound (``bounded`` false), for comparison;
+``node_estimator`` says which one the safety node runs. ``worst_margin`` is
+min(observed - predicted) over the bins with predicted R >= 0.9 (where the policy acts);
+``conservative``: the bins' 95 % upper bounds are all at or above their predictions.
 """
 
 from __future__ import annotations

@@ -120,6 +120,7 @@ class Decider:
         if self.monitor is None:
             self.index_conds = []
             return None
+        self._expire_alerts(now)
         try:
             self.states = self.monitor.update(sample)
         except ValueError as exc:  # sizes changed, irregular sampling: not trusted
@@ -127,7 +128,7 @@ class Decider:
             self.index_conds = []
             return None
         self.index_conds = index_conditions(
-            self.states, self.cfg, self.target_mps, bool(self.alerts)
+            self.states, self.cfg, self.target_mps, self.alert_reached()
         )
         return self._lookahead_due(sample, now)
 
@@ -161,7 +162,7 @@ class Decider:
         self.current_unsafe = unsafe_reason(tried, target_mps)
         self.lookahead_since = started_at
         self.index_conds = index_conditions(
-            self.states, self.cfg, self.target_mps, bool(self.alerts)
+            self.states, self.cfg, self.target_mps, self.alert_reached()
         )
 
     def fail(self, text: str) -> Advisory | None:
@@ -211,6 +212,15 @@ class Decider:
         life = self.cfg.fail_safe.alert_active_s
         self.alerts = [(at, a) for at, a in self.alerts if now - at <= life]
 
+    def alert_reached(self) -> bool:
+        """An alert is active and the model has reached the time it fired (NaN: fired at an
+        unknown time - at once): what the indices' reliability acts on, on the sample clock,
+        so that a replay decides the same however early the alert's message arrives."""
+        return any(
+            math.isnan(a.trigger_model_s) or a.trigger_model_s <= self.model_time
+            for _, a in self.alerts
+        )
+
     def instant_answer(self) -> InstantAnswer | None:
         """The instant table's answer while it stands for the what-ifs: an alert active, the
         model at or past its trigger time, and no look-ahead begun after the earliest active
@@ -221,11 +231,7 @@ class Decider:
             return None
         if self.lookahead_since >= min(at for at, _ in self.alerts):
             return None
-        # on the sample clock: from the model time an alert fired, the peak up to the model time
-        if not any(
-            math.isnan(a.trigger_model_s) or a.trigger_model_s <= self.model_time
-            for _, a in self.alerts
-        ):  # (NaN: fired at an unknown time - at once)
+        if not self.alert_reached():  # from the model time an alert fired, on the sample clock
             return None
         pga = self.records.peak_lateral_until_mps2(self.model_time)
         return self.instant.answer(self.speed_mps, pga)

@@ -31,12 +31,10 @@ from tstbi_ros.safety.evaluation import Evaluator
 from tstbi_ros.safety.limits import MODEL_RULES, LimitSet
 from tstbi_ros.safety.reliability import FirstPassage
 
-# The safety node's reliability: the point estimate, not the calibrated bound. With the bound
-# (``tstbi check reliability``: conservative) a train on the early-warning approach read wheel
-# unloading R 0.9893 from the track irregularity alone, a REDUCE_SPEED with no earthquake
-# (that unloading is the German spectrum's through the P2 resonance: README, "Wheel unloading
-# from the irregularity alone"); the bound would slow every train.
-BOUNDED_RELIABILITY = False
+# The safety node's reliability: the calibrated bound (``tstbi check reliability``: conservative
+# where the policy acts), not the point estimate (predictions of R >= 0.99 survived in 92 %).
+# It acts during an alert only (``triggers.index_conditions``).
+BOUNDED_RELIABILITY = True
 
 SIDE_LEFT, SIDE_RIGHT, SIDE_NONE = Side
 _TWO_SIDED = {

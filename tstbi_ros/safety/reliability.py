@@ -94,8 +94,8 @@ class FirstPassage:
     uniform modulation function g(t) of the process, if known (the evolutionary form);
     without it the process is taken as stationary from now on. ``bounded`` false: the point
     estimate (z = 0, no minimum of degrees of freedom): not conservative (see
-    ``tstbi check reliability``), what the safety node runs (see
-    ``safety.indices.BOUNDED_RELIABILITY``)."""
+    ``tstbi check reliability``); the safety node runs the bound
+    (``safety.indices.BOUNDED_RELIABILITY``)."""
 
     def __init__(
         self,

@@ -207,10 +207,11 @@ def _where(s: IndexState) -> str:
 
 
 def _demand(
-    s: IndexState, pred: float, rel: float, t, scale: float, rel_scale: float
+    s: IndexState, pred: float, rel: float | None, t, scale: float, rel_scale: float
 ) -> tuple[int, str]:
     """The level one index demands with the thresholds scaled by ``scale`` (ratios) and
-    ``rel_scale`` (reliability shortfalls): 1, 1 to raise; the hysteresis to hold."""
+    ``rel_scale`` (reliability shortfalls): 1, 1 to raise; the hysteresis to hold.
+    ``rel`` None: the reliability does not act."""
     if s.climbing and s.ratio >= t.stop_ratio * scale:
         return STOP, (
             f"wheel climbing at {_where(s)}: unloaded (under the wheel-load floor), flange "
@@ -228,7 +229,7 @@ def _demand(
         return REDUCE_SPEED, (
             f"{s.name} predicted to reach {100 * pred:.0f} % of its limit this crossing"
         )
-    if rel < 1 - (1 - t.reliability_target) * rel_scale:
+    if rel is not None and rel < 1 - (1 - t.reliability_target) * rel_scale:
         return REDUCE_SPEED, (
             f"{s.name} reliability {rel:.4f} below the target {t.reliability_target}"
         )
@@ -238,7 +239,7 @@ def _demand(
         return CAUTION, (
             f"{s.name} predicted to reach {100 * pred:.0f} % of its limit this crossing"
         )
-    if rel < 1 - (1 - t.reliability_caution) * rel_scale:
+    if rel is not None and rel < 1 - (1 - t.reliability_caution) * rel_scale:
         return CAUTION, f"{s.name} reliability {rel:.4f} below {t.reliability_caution}"
     return PROCEED, ""
 
@@ -249,13 +250,19 @@ def index_conditions(
     target_speed_mps: float = math.nan,
     alert_active: bool = False,
 ) -> list[Condition]:
-    """Conditions of the safety indices (comfort indices never act). Before the running
-    estimates have ``min_time_s`` of data the index is waiting; a reliability whose long
-    estimate has too few degrees of freedom is unknown and, during an alert, at least
-    ``reliability_unknown_during_alert`` (an unknown reliability never reads as reliable
-    then; without an alert the index values and their predicted extremes act alone)."""
+    """Conditions of the safety indices (comfort indices never act). The index values and
+    their predicted extremes act always. Before the running estimates have ``min_time_s`` of
+    data the index is waiting. The first-passage reliability (Zeng et al. 2015's dynamic
+    reliability of the crossing under an earthquake) acts during an alert only: below its
+    target REDUCE_SPEED, below its caution level CAUTION; unknown (its long estimate has too
+    few degrees of freedom) ``reliability_unknown_during_alert``, with the look-ahead's
+    target when that level is REDUCE_SPEED - an unknown reliability never reads as reliable.
+    Without an alert it is reported, not acted on: from the track irregularity alone the
+    calibrated bound reads below the target on trains the evaluated indices keep within
+    their limits (README, "Dynamic reliability")."""
     t = cfg.indices
     h = t.hysteresis
+    unknown_level = cfg.fail_safe.reliability_unknown_during_alert
     out = []
     for s in states:
         if s.comfort_only:
@@ -264,13 +271,15 @@ def index_conditions(
             out.append(_fixed(cfg.fail_safe.waiting, "waiting", f"{s.name}: not yet estimated"))
         elif not math.isfinite(s.reliability) and alert_active:
             out.append(
-                _fixed(
-                    cfg.fail_safe.reliability_unknown_during_alert,
+                Condition(
+                    unknown_level,
+                    unknown_level,
                     "reliability_unknown",
                     f"{s.name}: reliability unknown during an alert (too little data)",
+                    target_speed_mps if unknown_level == REDUCE_SPEED else math.nan,
                 )
             )
-        rel = s.reliability if math.isfinite(s.reliability) else 1.0
+        rel = s.reliability if alert_active and math.isfinite(s.reliability) else None
         pred = s.predicted_ratio if math.isfinite(s.predicted_ratio) else 0.0
 
         level, reason = _demand(s, pred, rel, t, 1.0, 1.0)
