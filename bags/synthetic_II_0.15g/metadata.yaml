@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 4980000000
   starting_time:
     nanoseconds_since_epoch: 1767225600010000000
-  message_count: 1103
+  message_count: 1100
   topics_with_message_count:
   - topic_metadata:
       name: /train_response
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_4dfb61a47f58834ebafcd9f82fdb5a13b1e2ba642455c22818aa0c83726b7e7d
-    message_count: 5
+    message_count: 2
   - topic_metadata:
       name: /train_state
       type: tstbi_msgs/msg/TrainState
@@ -105,7 +105,7 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 1767225600010000000
     duration:
       nanoseconds: 4980000000
-    message_count: 1103
+    message_count: 1100
   custom_data:
     tstbi.run: '{"inputs": {"at_rest": false, "duration_s": 5.0, "scenario_toml":
       "[stream]\nsample_rate_hz = 200.0\nblock_samples = 10\nlead_in_s = 0.0\nline_azimuth_deg

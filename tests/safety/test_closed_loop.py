@@ -70,9 +70,10 @@ def test_early_warning_closed_loop_keeps_the_indices_within_limits():
     18 s of warning from a station up the line: 0.225 g lateral (0.3 g on its larger, along-
     line component). At constant speed it exceeds its limits; in closed loop the alert
     reduces the speed at once (the reliability is unknown: the simulator has run for 1.4 s)
-    to the look-ahead's target, the what-ifs on the forecast motion lower it again before the
-    train reaches the bridge, and the peaks stay within the limits (at 0.3 g lateral they do
-    not). Decisions at once (no compute latency): ~1 min of one core."""
+    to the look-ahead's target, the what-ifs on the forecast motion find the current speed
+    unsafe and the target safe before the train reaches the bridge, and the peaks stay within
+    the limits (at 0.3 g lateral they do not). Decisions at once (no compute latency): ~20 s
+    of one core."""
     from tstbi_ros.safety.closed_loop import compare_loops
 
     res = compare_loops(scenario="early_warning", pga_g=0.225, speed_kmh=300.0)
@@ -86,10 +87,12 @@ def test_early_warning_closed_loop_keeps_the_indices_within_limits():
     assert acts and math.isclose(acts[0]["model_time_s"], alert_s, abs_tol=0.02), acts
     assert "reliability unknown during an alert" in acts[0]["reason"], acts[0]
     assert acts[0]["target_speed_kmh"] == 260.0  # the look-ahead's, answered at once here
-    # the what-if at the current speed asks for more, long before the train is on the bridge
-    # (it would reach it at 18 s)
-    assert any(a["model_time_s"] < 10.0 and "what-if" in a["reason"] for a in acts), acts
-    assert closed["final_speed_kmh"] < 260.0  # braking did the work
+    # long before the train is on the bridge (it would reach it at 18 s) the what-if at the
+    # current speed is unsafe, the target safe: it stands
+    early = [la for la in closed["lookaheads"] if la["model_time_s"] < 10.0]
+    assert any(not w["safe"] for la in early for w in la["what_ifs"] if w["current"]), early
+    assert all(la["target_kmh"] == 260.0 for la in closed["lookaheads"])
+    assert closed["final_speed_kmh"] <= 260.0 + 1e-6  # braking did the work
     assert_instant_never_above_the_what_ifs(res)
 
 

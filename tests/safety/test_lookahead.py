@@ -58,6 +58,26 @@ def test_a_higher_pga_never_gives_a_higher_target(lookahead):
     assert targets[0] > 0.0 and targets[-1] < targets[0]
 
 
+def test_candidates_start_from_the_target_in_force():
+    """Without a target: the current speed minus 40, 80, ... km/h down to 40. With one in
+    force the next search tries it first (a train braking towards 260 km/h from 300 is not
+    asked for its current speed minus 40 at every search), and the current speed once the
+    train has slowed to it."""
+    from tstbi_ros.safety.lookahead import candidate_speeds
+    from tstbi_ros.safety.policy import load_policy
+
+    cfg = load_policy().lookahead
+
+    def kmh(v_kmh: float, standing_kmh: float = float("nan")) -> list[float]:
+        cands = candidate_speeds(cfg, v_kmh / 3.6, standing_kmh / 3.6)
+        return [round(c * 3.6, 6) for c in cands]
+
+    assert kmh(300) == [260, 220, 180, 140, 100, 60]
+    assert kmh(297.5, 260) == [260, 220, 180, 140, 100, 60]
+    assert kmh(259.5, 260) == [259.5, 219.5, 179.5, 139.5, 99.5, 59.5]
+    assert kmh(120, 40) == [40] and kmh(60) == []
+
+
 def test_probe_order_holds_every_what_if_the_search_asks_for():
     """Whatever speed is the highest safe one, every candidate the bisection asks for is in
     the order the parallel search hands its workers, each once, the first two the ends."""

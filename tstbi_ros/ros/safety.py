@@ -548,7 +548,7 @@ class SafetyNode(Node):
                 started = self._now(request.t_s)
             wall = time.perf_counter()
             target, tried = self.lookahead.target_speed(
-                records, request.t_s, request.chainage_m, request.speed_mps
+                records, request.t_s, request.chainage_m, request.speed_mps, request.standing_mps
             )
             text = ", ".join(
                 f"{w.speed_mps * 3.6:.0f} km/h {'safe' if w.safe else 'unsafe'}" for w in tried

@@ -152,7 +152,11 @@ def run_closed_loop(
                 result.instants.append((o.t_s, sample.speed_mps, answer))
             if request is not None:  # answered at once: as if computed in no time
                 found, tried = lookahead.target_speed(
-                    records, request.t_s, request.chainage_m, request.speed_mps
+                    records,
+                    request.t_s,
+                    request.chainage_m,
+                    request.speed_mps,
+                    request.standing_mps,
                 )
                 result.lookaheads.append((o.t_s, sample.speed_mps, found, tried))
                 decider.lookahead_result(found, tried, o.t_s)

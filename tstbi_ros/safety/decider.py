@@ -45,11 +45,13 @@ TRAIN_PROBLEM_HOLD_S = 2.0  # a TrainState problem is held this long (driver's c
 @dataclass(frozen=True)
 class LookaheadRequest:
     """A target-speed search the decider asks for: at model time ``t_s``, the leading axle at
-    ``chainage_m``, at ``speed_mps``."""
+    ``chainage_m``, at ``speed_mps``; ``standing_mps`` the look-ahead's target in force (NaN:
+    none yet)."""
 
     t_s: float
     chainage_m: float
     speed_mps: float
+    standing_mps: float = math.nan
 
 
 class Decider:
@@ -206,7 +208,7 @@ class Decider:
         if periodic:  # a search for grown motion comes on top: it does not shift the period
             self.last_lookahead_t = sample.t_s
         self.lookahead_pga = pga
-        return LookaheadRequest(sample.t_s, sample.chainage_m, sample.speed_mps)
+        return LookaheadRequest(sample.t_s, sample.chainage_m, sample.speed_mps, self.target_mps)
 
     def _expire_alerts(self, now: float) -> None:
         life = self.cfg.fail_safe.alert_active_s

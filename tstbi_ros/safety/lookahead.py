@@ -179,9 +179,15 @@ class SpeedLookahead:
         return outs
 
     def target_speed(
-        self, records: StationRecords, t_now_s: float, front_m: float, speed_mps: float
+        self,
+        records: StationRecords,
+        t_now_s: float,
+        front_m: float,
+        speed_mps: float,
+        standing_mps: float = math.nan,
     ) -> tuple[float, list[WhatIf]]:
-        """(target speed in m/s, 0 if none is safe; the what-ifs run). A train before the
+        """(target speed in m/s, 0 if none is safe; the what-ifs run; ``standing_mps``: the
+        target in force, see :func:`candidate_speeds`). A train before the
         bridge is tried first at its current speed (unsafe: the safety node asks for
         REDUCE_SPEED at once; on the bridge the indices' own triggers are quicker, and the
         search is not slowed by it); the candidates below it are searched on the premise that a
@@ -192,7 +198,7 @@ class SpeedLookahead:
             current = replace(
                 self.run(records, t_now_s, front_m, speed_mps, speed_mps), current=True
             )
-        cands = candidate_speeds(self.cfg, speed_mps)
+        cands = candidate_speeds(self.cfg, speed_mps, standing_mps)
         runs: dict[int, WhatIf] = {}
 
         def safe(i: int) -> bool:
@@ -204,11 +210,17 @@ class SpeedLookahead:
         return target, ([current] if current else []) + [runs[i] for i in sorted(runs)]
 
 
-def candidate_speeds(cfg: Lookahead, speed_mps: float) -> list[float]:
-    """The candidates below the current speed: v - step, v - 2 step, ... down to the lowest."""
+def candidate_speeds(
+    cfg: Lookahead, speed_mps: float, standing_mps: float = math.nan
+) -> list[float]:
+    """The candidates below the current speed v: v - step, v - 2 step, ... down to the lowest.
+    With a target in force (``standing_mps``, finite) they start from it, or from v once the
+    train has slowed to it: T, T - step, ... - the next search keeps the target where it is
+    still safe instead of asking for v - step again as the train brakes (which lowered the
+    target by the speed lost since the last search, at every search)."""
     step, v_min = cfg.step_kmh / 3.6, cfg.min_speed_kmh / 3.6
     cands = []
-    v = speed_mps - step
+    v = min(standing_mps, speed_mps) if standing_mps > 0 else speed_mps - step
     while v >= v_min - 1e-9:
         cands.append(v)
         v -= step
@@ -403,13 +415,20 @@ class LookaheadProcess:
         self._proc.start()
         self.ready = False
 
-    def target_speed(self, records: StationRecords, t_now_s: float, front_m: float, speed: float):
+    def target_speed(
+        self,
+        records: StationRecords,
+        t_now_s: float,
+        front_m: float,
+        speed: float,
+        standing_mps: float = math.nan,
+    ):
         if not self.ready:
             msg = self._conn.recv()
             if msg != "ready":
                 raise RuntimeError(f"look-ahead process failed to start: {msg!r}")
             self.ready = True
-        self._conn.send((records, t_now_s, front_m, speed))
+        self._conn.send((records, t_now_s, front_m, speed, standing_mps))
         out = self._conn.recv()
         if isinstance(out, Exception):
             raise out
@@ -502,14 +521,19 @@ class ParallelLookahead:
         return self.pool.submit(_worker_run, self.setup, records, t_now_s, front_m, v, v_now)
 
     def target_speed(
-        self, records: StationRecords, t_now_s: float, front_m: float, speed_mps: float
+        self,
+        records: StationRecords,
+        t_now_s: float,
+        front_m: float,
+        speed_mps: float,
+        standing_mps: float = math.nan,
     ) -> tuple[float, list[WhatIf]]:
         """The serial search's answer, its what-ifs run concurrently: each worker is kept busy
         with the what-if the search needs now and then the ones it may need next
         (:func:`probe_order`), and the answer is given as soon as the search has what it needs
         (with as many workers as candidates: every one at once, the time of the slowest; with
         one: the serial search's what-ifs only). What-ifs not yet started are cancelled."""
-        cands = candidate_speeds(self.cfg, speed_mps)
+        cands = candidate_speeds(self.cfg, speed_mps, standing_mps)
         approaching = front_m < -self.cfg.approach_lead_m
         data = records
         if self.client is not None:  # sent to the cluster once per search, not per what-if
