@@ -37,10 +37,11 @@ from tstbi_ros.bench.common import TSTBI, ros_environment
 from tstbi_ros.safety.advisory import INSTANT_CAUSE
 
 SAFETY = ("derailment_factor", "wheel_unloading", "wheelset_lateral_force")
-# The early-warning runs' lateral PGA: the largest at which the decisions taken at once
-# (`tstbi closed-loop --scenario early_warning --pga 0.225`) keep the train within every
-# limit (H 95.6 %); at the scenario's 0.3 g not even emergency braking from the 1.40 s alert
-# does more than H 95.5 %, and the model's decisions at once end at H 113 %.
+# The early-warning runs' lateral PGA: the issue's case (0.3 g on the record's larger, along-
+# line component). The decisions taken at once (`tstbi closed-loop --scenario early_warning
+# --pga 0.225`) keep the train within every limit (H 84 %); at the scenario's 0.3 g lateral
+# not even emergency braking from the 1.40 s alert does more than H 95.5 %, and the model's
+# decisions at once end at H 103 %.
 EARLY_WARNING_PGA_G = 0.225
 
 
