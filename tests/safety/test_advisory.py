@@ -181,6 +181,42 @@ def test_stop_latches_until_acknowledged_and_subsided():
         ),
         (replace(HEALTHY, train_state_problem="speed -3 m/s"), "invalid_train_state", CAUTION),
         (replace(HEALTHY, limit_set_error="unknown limit set 'x'"), "unknown_limit_set", STOP),
+        (
+            replace(HEALTHY, train_state_seen=True, train_state_age_s=1.5, alert_active=True),
+            "train_state_silent",
+            STOP,
+        ),
+        (
+            replace(HEALTHY, train_state_seen=True, train_state_age_s=1.5),
+            "train_state_silent",
+            CAUTION,
+        ),
+        # the streams have ended and the simulator with them: the train node, which reports on
+        # each response, goes quiet too - the end of data (never PROCEED), not a train lost
+        (
+            replace(
+                HEALTHY,
+                streams_ended=True,
+                response_age_s=2.0,
+                train_state_seen=True,
+                train_state_age_s=1.5,
+                alert_active=True,
+            ),
+            "end_of_data",
+            CAUTION,
+        ),
+        # a train node silent while the simulator still responds: lost, whatever the streams
+        (
+            replace(
+                HEALTHY,
+                streams_ended=True,
+                train_state_seen=True,
+                train_state_age_s=1.5,
+                alert_active=True,
+            ),
+            "train_state_silent",
+            STOP,
+        ),
     ],
 )
 def test_fail_safe_paths(health, cause, level):

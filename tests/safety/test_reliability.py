@@ -141,3 +141,18 @@ def test_modulated_forecast_sees_the_rise():
     assert math.isfinite(r_told) and r_told < r_plain
     # the stationary variance behind the modulation: ~1, not the ~1/4 seen over the rise
     assert told.bounded_variance()[0] > 0.8 > 0.5 > plain.bounded_variance()[0]
+
+
+def test_the_safety_monitor_runs_the_calibrated_estimator():
+    """The node's reliability is the estimator ``tstbi check reliability`` finds conservative:
+    the bound (z, the minimum of degrees of freedom), for every index; so it starts unknown."""
+    from tests.safety.test_processing_contract import _sample
+    from tstbi_ros.safety import reliability as rel
+    from tstbi_ros.safety.indices import SafetyMonitor
+    from tstbi_ros.safety.limits import load_limit_set
+
+    m = SafetyMonitor(load_limit_set(), 480.0, 25.0)
+    states = m.update(_sample())
+    assert {fp.z for fp in m._fp.values()} == {rel.CONFIDENCE_Z}
+    assert {fp.min_dof for fp in m._fp.values()} == {rel.MIN_DOF}
+    assert all(math.isnan(s.reliability) for s in states)

@@ -118,9 +118,10 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
     out = []
     if h.limit_set_error:
         out.append(_fixed(fs.unknown_limit_set, "unknown_limit_set", h.limit_set_error))
+    end_of_data = h.responses_seen and h.response_age_s > fs.response_timeout_s and h.streams_ended
     if not h.responses_seen:
         out.append(_fixed(fs.waiting, "waiting", "no TrainResponse from the simulator yet"))
-    elif h.response_age_s > fs.response_timeout_s and h.streams_ended:
+    elif end_of_data:
         # the recording is over and the simulator has nothing left to integrate: no data
         # to proceed on, but no failure either
         out.append(_fixed(fs.waiting, "end_of_data", "the ground-motion streams have ended"))
@@ -178,7 +179,9 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
                 f"ground motion not trusted: {'; '.join(h.ground_motion_problems)}",
             )
         )
-    if h.train_state_seen and h.train_state_age_s > fs.train_state_timeout_s:
+    # the train node reports on each response: once the simulator has ended with the streams,
+    # its silence is that same end of data, not a train lost
+    if h.train_state_seen and h.train_state_age_s > fs.train_state_timeout_s and not end_of_data:
         out.append(
             _input_lost(
                 h,
