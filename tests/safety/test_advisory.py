@@ -112,6 +112,11 @@ def test_an_unknown_reliability_during_an_alert_reduces_speed_to_the_lookahead_t
     assert c[0].level == CAUTION and math.isnan(c[0].target_speed_mps)
     # the value still acts whatever the reliability
     assert max(x.level for x in index_conditions([state(rel=math.nan, ratio=1.1)], CFG)) == STOP
+    # several unknown: one condition that names each (one line for the operator)
+    both = [unknown, state("derailment_factor", rel=math.nan, pred=0.2)]
+    c = index_conditions(both, CFG, 72.0, alert_active=True)
+    assert [x.cause for x in c] == ["reliability_unknown"]
+    assert c[0].reason.endswith("wheel_unloading, derailment_factor"), c[0].reason
 
 
 def test_comfort_indices_never_act():

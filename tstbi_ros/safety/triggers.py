@@ -267,21 +267,14 @@ def index_conditions(
     h = t.hysteresis
     unknown_level = cfg.fail_safe.reliability_unknown_during_alert
     out = []
+    unknown = []  # the indices whose reliability is unknown during the alert: one condition
     for s in states:
         if s.comfort_only:
             continue
         if not math.isfinite(s.predicted_ratio):
             out.append(_fixed(cfg.fail_safe.waiting, "waiting", f"{s.name}: not yet estimated"))
         elif not math.isfinite(s.reliability) and alert_active:
-            out.append(
-                Condition(
-                    unknown_level,
-                    unknown_level,
-                    "reliability_unknown",
-                    f"{s.name}: reliability unknown during an alert (too little data)",
-                    target_speed_mps if unknown_level == REDUCE_SPEED else math.nan,
-                )
-            )
+            unknown.append(s.name)
         rel = s.reliability if alert_active and math.isfinite(s.reliability) else None
         pred = s.predicted_ratio if math.isfinite(s.predicted_ratio) else 0.0
 
@@ -297,6 +290,16 @@ def index_conditions(
                 s.name,
                 reason or hold_reason,
                 target_speed_mps if REDUCE_SPEED in (level, hold) else math.nan,
+            )
+        )
+    if unknown:
+        out.append(
+            Condition(
+                unknown_level,
+                unknown_level,
+                "reliability_unknown",
+                f"reliability unknown during an alert (too little data yet): {', '.join(unknown)}",
+                target_speed_mps if unknown_level == REDUCE_SPEED else math.nan,
             )
         )
     return out
