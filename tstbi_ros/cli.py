@@ -234,6 +234,21 @@ def _cmd_gm(ns: argparse.Namespace, extra: list[str]) -> int:
     return EXIT_OK
 
 
+def _cmd_warm(ns: argparse.Namespace, extra: list[str]) -> int:
+    from tstbi_ros.numba_cache import kernel_cache_dir
+    from tstbi_ros.warmup import warm_caches
+
+    times = warm_caches(force=ns.force)
+    where = kernel_cache_dir().parent
+    if not times:
+        print(f"the caches in {where} are warm already (--force to warm them again)")
+    else:
+        print(
+            f"caches in {where} warmed: " + ", ".join(f"{k} {v:.1f} s" for k, v in times.items())
+        )
+    return EXIT_OK
+
+
 def _cmd_modes(ns: argparse.Namespace, extra: list[str]) -> int:
     from tstbi_ros.datafiles import DataFileError
     from tstbi_ros.model.modes import natural_modes
@@ -676,6 +691,10 @@ def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
 
 
 def _cmd_bench(ns: argparse.Namespace, extra: list[str]) -> int:
+    if ns.faults:
+        from tstbi_ros.bench.faults import run_faults_bench
+
+        return run_faults_bench(as_json=ns.json, runs=ns.runs)
     if ns.memory:
         from tstbi_ros.bench.memory import run_memory_bench
 
@@ -876,6 +895,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--track", type=Path, help="track TOML (default: the embedded one)")
     p.set_defaults(func=_cmd_modes)
 
+    p = sub.add_parser(
+        "warm",
+        help="compile the kernels and build the default modal basis into the on-disk caches "
+        "now (a fresh machine's first run otherwise spends ~40 s of a core on them)",
+    )
+    p.add_argument("--force", action="store_true", help="warm them even if warmed already")
+    p.set_defaults(func=_cmd_warm)
+
     p = sub.add_parser("simulate", help="one crossing of the bridge: time histories, peaks")
     p.add_argument("scenario", type=Path, help="simulation scenario TOML (see README)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
@@ -995,7 +1022,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="the demo and the early-warning pipeline, N runs each: time from the alert to "
         "the look-ahead's target, peaks over the limits, within limits",
     )
-    p.add_argument("--runs", type=int, default=5, help="--decision: runs of each scenario")
+    p.add_argument(
+        "--faults",
+        action="store_true",
+        help="fail-safe reaction times: each node's exit after SIGTERM, the train's STOP after "
+        "the safety node's SIGKILL, the launcher's stop after the simulator's",
+    )
+    p.add_argument(
+        "--runs", type=int, default=5, help="--decision, --faults: runs of each scenario"
+    )
     p.add_argument(
         "--lookahead",
         choices=("process", "blocking", "none"),
