@@ -1,9 +1,10 @@
 """Fill the on-disk caches before the first run: the compiled kernels (numba) and the default
 modal basis, which a process on an empty cache otherwise spends ~40 s of a core on.
 
-Two processes at once (the modal basis and the model's stepper in one, the safety and
-measurement kernels in the other), so that a machine with two cores or more is done in the
-time of the longer (~35 s on an empty cache; ~2 s with everything cached). Used by
+Two processes at once, of about equal length: the modal basis and the model's stepper in one;
+the safety and measurement kernels and the random-vibration (PEM) kernels, on a tiny case, in
+the other; so that a machine with two cores or more is done in the time of the longer (~40 s
+on an empty cache; ~4 s with everything cached, nothing once marked warm). Used by
 ``tstbi warm`` and by the test suite before its workers start.
 """
 
@@ -14,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-PARTS = ("model", "safety")
+PARTS = ("model", "safety,randomvib")
 
 
 def warm_part(part: str) -> None:
@@ -46,8 +47,25 @@ def warm_part(part: str) -> None:
 
         kernels.warm_up()
         measurement.warm_up()
+    elif part == "randomvib":
+        from dataclasses import replace
+
+        from tstbi_ros.model.basis import _modal_cache_file
+        from tstbi_ros.randomvib.montecarlo import QUICK_CASE
+
+        # the default modal basis is the model part's first step: wait for its file rather
+        # than build it a second time at once (after 120 s, build it here)
+        deadline = time.monotonic() + 120.0
+        while not _modal_cache_file(None, None).is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        from tstbi_ros.randomvib.pem import run_pem
+
+        tiny = replace(
+            QUICK_CASE, seconds=0.2, irregularity_bins=2, ground_bins=2, ground_dense_bins=1
+        )
+        run_pem(tiny)
     else:
-        raise ValueError(f"unknown part {part!r}: one of {', '.join(PARTS)}")
+        raise ValueError(f"unknown part {part!r}: model, safety or randomvib")
 
 
 def _warm_marker() -> Path:
@@ -71,7 +89,7 @@ def warm_caches(parts: tuple[str, ...] = PARTS, force: bool = False) -> dict[str
     t0 = time.monotonic()
     procs = {
         part: subprocess.Popen(
-            [sys.executable, "-m", "tstbi_ros.warmup", part],
+            [sys.executable, "-m", "tstbi_ros.warmup", *part.split(",")],
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
