@@ -45,11 +45,16 @@ lint: setup
 	$(BIN)/mypy
 
 # CI: the gates, then every test. Daily work: `make test-fast` (no end-to-end runs).
+# In parallel (pytest-xdist), each worker on a ROS domain of its own (tests/conftest.py);
+# more workers than cores, since the end-to-end cases mostly wait on real time.
+TEST_WORKERS ?= 3
+PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal
+
 test: lint
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
 
 test-fast: setup
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(PYTEST) -m "not slow"
 
 bench: setup
 	$(BIN)/tstbi bench --transport

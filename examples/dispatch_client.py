@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         return future.result() if future.done() else None
 
     end = time.monotonic() + args.timeout
-    if get.wait_for_service(timeout_sec=min(10.0, args.timeout)):
+    if get.wait_for_service(timeout_sec=args.timeout):
         got = call(get, GetAdvisory.Request())
         if got is not None:
             emit("in_force", valid=bool(got.valid), **advisory_fields(got.advisory))

@@ -1,6 +1,12 @@
-"""Test environment: loopback-only DDS discovery, a ROS domain of our own, logs in tmp.
+"""Test environment: loopback-only DDS discovery, a ROS domain per test worker, logs in tmp.
 
 Set before anything imports rclpy, and inherited by every process the tests start.
+
+Timeouts here are hang guards, never speed checks: ``HANG_S`` is well over ten times what the
+slowest single step of any test (a whole ``tstbi`` command, a node's start-up, an advisory
+following input already sent) takes on a 2-vCPU machine from an empty numba cache with
+other work beside it, so a slow machine makes a test slower, never red. Speed is measured by
+``tstbi bench``.
 """
 
 from __future__ import annotations
@@ -21,16 +27,48 @@ from tstbi_ros.ros.env import ensure_localhost_discovery
 ensure_localhost_discovery()  # and the loopback-only Fast DDS profile, for every process
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 _offset = int(_worker[2:]) if _worker[2:].isdigit() else 0
-# 60..99: clear of the demo's domain (17) and of Fast DDS's ephemeral-port range (> ~101).
-os.environ.setdefault("ROS_DOMAIN_ID", str(60 + (_offset % 40)))
-os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="tstbi-roslog-"))
+# One domain per pytest-xdist worker, 60..99: clear of the demo's domain (17, which the
+# Makefile exports) and of Fast DDS's ephemeral-port range (> ~101). Always set, so that two
+# workers, or the suite and a demo, never see each other's topics.
+os.environ["ROS_DOMAIN_ID"] = str(60 + (_offset % 40))
+os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix=f"tstbi-roslog-{_worker}-")
 os.environ["PYTHONUNBUFFERED"] = "1"
 
 REPO = Path(__file__).resolve().parents[1]
 TSTBI = [sys.executable, "-m", "tstbi_ros"]
 
+# The hang guard of every wait in the suite (s). The slowest single step is ~110 s (the
+# early-warning closed loop on one core); ten times the usual ones (node start-up 1-4 s,
+# ~30 s on an empty numba cache; a pipeline run 20-60 s) and more.
+HANG_S = 900.0
 
-def tstbi(*args: str, timeout: float = 60.0, check: bool = False) -> subprocess.CompletedProcess:
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Before any test, in the controlling process only (pytest-xdist's workers start after
+    it): compile the kernels and build the default modal basis into the on-disk caches, once,
+    so that the workers and the node processes they start load them instead of each
+    compiling the same code at the same time (~40 s of a core each on an empty cache)."""
+    if hasattr(config, "workerinput") or config.option.collectonly:
+        return
+    from tstbi_ros.warmup import warm_caches
+
+    warm_caches()
+
+
+def wait_until(predicate, what: str, timeout: float = HANG_S, poll_s: float = 0.02):
+    """Poll ``predicate`` until it returns something true (returned), or fail naming ``what``
+    after ``timeout`` (a hang guard)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        got = predicate()
+        if got:
+            return got
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what}: not within {timeout:.0f} s")
+        time.sleep(poll_s)
+
+
+def tstbi(*args: str, timeout: float = HANG_S, check: bool = False) -> subprocess.CompletedProcess:
     """Run ``tstbi ARGS`` to completion as a separate process."""
     result = subprocess.run(
         [*TSTBI, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, check=False
@@ -61,13 +99,13 @@ class Proc:
         if self.p.poll() is None:
             self.p.send_signal(sig)
 
-    def wait(self, timeout: float = 30.0) -> int:
+    def wait(self, timeout: float = HANG_S) -> int:
         try:
             return self.p.wait(timeout)
         finally:
             self._fh.close()
 
-    def stop(self, timeout: float = 20.0) -> int:
+    def stop(self, timeout: float = HANG_S) -> int:
         self.signal(signal.SIGINT)
         return self.wait(timeout)
 
@@ -77,11 +115,11 @@ class Proc:
     def kill(self) -> None:
         if self.p.poll() is None:
             self.p.kill()
-            self.p.wait(10)
+            self.p.wait(HANG_S)
         self._fh.close()
 
 
-def wait_for_text(proc: Proc, text: str, timeout: float = 20.0) -> None:
+def wait_for_text(proc: Proc, text: str, timeout: float = HANG_S) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if text in proc.output():
@@ -115,7 +153,7 @@ def clean_shared_memory():
     fastdds = Path(sys.executable).with_name("fastdds")
     if fastdds.exists():
         subprocess.run(
-            [str(fastdds), "shm", "clean"], capture_output=True, timeout=60, check=False
+            [str(fastdds), "shm", "clean"], capture_output=True, timeout=HANG_S, check=False
         )
 
 

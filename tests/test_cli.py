@@ -163,7 +163,7 @@ def _stderr_on_a_terminal(code: str, env: dict) -> str:
         if not data:
             break
         chunks.append(data)
-    p.wait(30)
+    p.wait()
     os.close(master)
     return b"".join(chunks).decode(errors="replace")
 

@@ -11,8 +11,8 @@ from itertools import pairwise
 
 import numpy as np
 import pytest
+from conftest import tstbi
 
-from tests.conftest import tstbi
 from tstbi_ros.randomvib.montecarlo import QUICK_CASE, check_monte_carlo
 from tstbi_ros.randomvib.pem import PemCase, case_model, channel_reliability, diverged, run_pem
 from tstbi_ros.randomvib.sweep import (
@@ -35,8 +35,9 @@ def test_pem_agrees_with_monte_carlo_on_the_same_linear_model():
     assert res.paths >= 200
 
 
+@pytest.mark.slow  # worker processes or a dask cluster: the full suite
 def test_the_check_command_prints_its_error_and_sampling_error():
-    out = tstbi("pem", "--check-mc", "--quick", "--json", timeout=300, check=True)
+    out = tstbi("pem", "--check-mc", "--quick", "--json", check=True)
     doc = json.loads(out.stdout)
     assert doc["passed"] is True
     assert 0 < doc["max_rel_err"] <= doc["allowed_rel_err"]
@@ -92,6 +93,7 @@ def test_the_spectra_show_the_bridge_and_the_car_body():
     assert 2.8 <= spectra["motor_carbody_lateral"]["earthquake_dominant_hz"] <= 3.3
 
 
+@pytest.mark.slow  # worker processes or a dask cluster: the full suite
 def test_a_sweep_runs_the_same_on_local_processes_and_on_a_dask_cluster(tmp_path):
     from distributed import LocalCluster
 
@@ -137,10 +139,10 @@ def test_taller_piers_lower_the_bridge_and_the_reliability():
 
 
 def test_a_bad_case_is_refused_with_its_value():
-    out = tstbi("pem", "--speed", "900", timeout=60)
+    out = tstbi("pem", "--speed", "900")
     assert out.returncode == 2
     assert "--speed 900" in out.stderr
-    out = tstbi("pem", "--site", "IV", timeout=120)
+    out = tstbi("pem", "--site", "IV")
     assert out.returncode == 2 and "IV" in out.stderr
     with pytest.raises(ValueError, match="pga_g = nan g"):
         PemCase(pga_g=float("nan"))
@@ -166,7 +168,7 @@ def test_a_diverged_response_gives_no_reliability():
 
 @pytest.mark.slow
 def test_one_case_writes_its_spectra_and_sigmas(tmp_path):
-    out = tstbi("pem", "--cars", "motor,trailer", "--out", str(tmp_path), timeout=600, check=True)
+    out = tstbi("pem", "--cars", "motor,trailer", "--out", str(tmp_path), check=True)
     assert "reliability wheelset_lateral_force" in out.stdout
     doc = json.loads((tmp_path / "pem.json").read_text())
     assert set(doc["reliability"]) == {

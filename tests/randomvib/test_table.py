@@ -8,8 +8,8 @@ import json
 
 import numpy as np
 import pytest
+from conftest import tstbi
 
-from tests.conftest import tstbi
 from tstbi_ros.randomvib.pem import PemCase, index_reliability, integrate_case
 from tstbi_ros.randomvib.table import (
     TABLE_INDICES,
@@ -72,7 +72,7 @@ def test_the_table_command_writes_a_table_the_safety_loop_reads(tmp_path):
     it prints) on a small table."""
     path = tmp_path / "table.json"
     out = tstbi("pem", "--table", "--quick", "--workers", "2", "--out", str(path), "--json",
-                timeout=600, check=True)  # fmt: skip
+                check=True)  # fmt: skip
     doc = json.loads(out.stdout)
     table = load_table(path)
     assert doc["sha256"] == table.sha256 and doc["crossings"] == 2 * (1 + 1)

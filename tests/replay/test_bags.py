@@ -6,11 +6,11 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import REPO, tstbi
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from tests.conftest import REPO, tstbi
 from tstbi_ros.bag.msgdef import message_definition
 from tstbi_ros.bag.reader import BagReader
 from tstbi_ros.replay.run_spec import read_run_spec
@@ -83,7 +83,7 @@ def test_the_suite_shows_what_its_readme_says():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_replay_check_passes(name):
-    r = tstbi("replay", str(BAGS / name), "--check", "--json", timeout=600)
+    r = tstbi("replay", str(BAGS / name), "--check", "--json")
     assert r.returncode == 0, r.stdout + r.stderr
     summary = strict_json(r.stdout)
     assert summary["agrees"] is True
@@ -108,7 +108,6 @@ def test_a_changed_limit_fails_the_check_with_a_readable_diff(tmp_path):
         "--check",
         "--param",
         f"safety.limits_file={json.dumps(str(limits))}",
-        timeout=600,
     )
     assert r.returncode == 1, r.stdout + r.stderr
     assert "/speed_advisory: DIFFERS" in r.stdout
@@ -125,7 +124,6 @@ def test_a_changed_model_parameter_fails_the_check(tmp_path):
         "--param",
         "simulator.irregularity_seed=2",
         "--json",
-        timeout=600,
     )
     assert r.returncode == 1, r.stdout + r.stderr
     topics = {t["topic"]: t for t in strict_json(r.stdout)["topics"]}

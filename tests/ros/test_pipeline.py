@@ -18,7 +18,7 @@ def _refuse(name):
 
 def _run(tmp_path, *args):
     out = tmp_path / "run"
-    r = tstbi("pipeline", *args, "--out", str(out), timeout=400)
+    r = tstbi("pipeline", *args, "--out", str(out))
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
     advisories = read_messages(out / "bag", "/speed_advisory")
     return out, r.stdout, advisories
@@ -63,9 +63,9 @@ def test_el_centro_reduces_speed_or_stops(tmp_path):
     assert {"advisory", "reason", "lookahead", "bad_messages"} <= keys
     # the recorded earthquake becomes a regression bag: its run is in the bag, a lockstep
     # replay takes its outputs (--bless), and a second replay gives them again (--check)
-    r = tstbi("replay", str(out / "bag"), "--bless", timeout=600)
+    r = tstbi("replay", str(out / "bag"), "--bless")
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    r = tstbi("replay", str(out / "bag"), "--check", timeout=600)
+    r = tstbi("replay", str(out / "bag"), "--check")
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "the replay agrees with the record" in r.stdout
 

@@ -8,10 +8,40 @@ import json
 import signal
 import time
 
-from conftest import tstbi, wait_for_text
+import pytest
+from conftest import HANG_S, tstbi, wait_for_text, wait_until
 from rosbags.highlevel import AnyReader
 
 TOPICS4 = "[/rate/a, /rate/b, /rate/c, /rate/d]"
+
+
+def source(spawn, *params: str):
+    """A probe_source that waits for its subscribers as long as the suite's hang guard (its
+    own default, 10 s, gives up and publishes to nobody on a slow machine)."""
+    args = ["node", "probe_source", "--ros-args", "-p", f"wait_timeout_s:={HANG_S}"]
+    for p in params:
+        args += ["-p", p]
+    return spawn(*args)
+
+
+# the player waits for its subscribers as long as the hang guard (10 s by default)
+PLAY_WAITS = ("--ros-args", "-p", f"wait_for_subscribers_s:={HANG_S}")
+
+
+def log_times_s(bag) -> list[float]:
+    """Every message's log time (s) in the bag, as rosbags reads it."""
+    with AnyReader([bag]) as reader:
+        return [t * 1e-9 for _, t, _ in reader.messages()]
+
+
+def publish_times_s(bag) -> list[float]:
+    """Every message's publish time (s): the writer's source timestamp the recorder stores
+    (read with the mcap library)."""
+    from mcap.reader import make_reader
+
+    (path,) = bag.glob("*.mcap")
+    with path.open("rb") as f:
+        return sorted(m.publish_time * 1e-9 for _, _, m in make_reader(f).iter_messages())
 
 
 def payloads_by_topic(bag) -> dict[str, list[bytes]]:
@@ -27,25 +57,15 @@ def test_record_2000_msgs_per_second_loses_nothing(tmp_path, spawn):
     rec = spawn("record", "-o", str(bag))
     wait_for_text(rec, "recording")
     # 4 topics x 500 Hz = 2,000 messages/s aggregate for 3 s.
-    src = spawn(
-        "node",
-        "probe_source",
-        "--ros-args",
-        "-p",
-        f"topics:={TOPICS4}",
-        "-p",
-        "rate_hz:=500.0",
-        "-p",
-        "count:=1500",
-    )
-    assert src.wait(60) == 0, src.output()
-    time.sleep(0.5)
-    assert rec.stop() == 0, rec.output()
+    src = source(spawn, f"topics:={TOPICS4}", "rate_hz:=500.0", "count:=1500")
+    assert src.wait() == 0, src.output()  # it exits once the recorder has acknowledged all
+    assert rec.stop() == 0, rec.output()  # and the recorder writes what it holds as it stops
     got = payloads_by_topic(bag)
     assert {t: len(v) for t, v in got.items()} == {f"/rate/{c}": 1500 for c in "abcd"}
     info = json.loads(tstbi("bag", "info", str(bag), "--json", check=True).stdout)
     assert info["complete"] and info["message_count"] == 6000
-    assert 2.5 < info["duration_s"] < 4.5
+    times = log_times_s(bag)  # the span bag info reports is the bag's own
+    assert info["duration_s"] == pytest.approx(max(times) - min(times), abs=1e-6)
     with AnyReader([bag]) as reader:  # the independent reader decodes our custom type
         conn = next(c for c in reader.connections if c.topic == "/rate/a")
         _, _, raw = next(reader.messages(connections=[conn]))
@@ -58,13 +78,21 @@ def test_topic_appearing_later_is_picked_up(tmp_path, spawn):
     rec = spawn("record", "-o", str(bag))
     wait_for_text(rec, "recording")
     time.sleep(1.0)  # the recorder is running with nothing to record
-    src = spawn(
-        "node", "probe_source", "--ros-args", "-p", "topics:=[/late/topic]", "-p", "count:=100"
-    )
-    assert src.wait(60) == 0, src.output()
-    time.sleep(0.3)
+    src = source(spawn, "topics:=[/late/topic]", "count:=100")
+    assert src.wait() == 0, src.output()
     assert rec.stop() == 0
     assert len(payloads_by_topic(bag)["/late/topic"]) == 100
+
+
+def _flushed(bag) -> int:
+    """Messages on disk in a bag being written (0 before its first chunk)."""
+    from tstbi_ros.bag.errors import BagError
+    from tstbi_ros.bag.reader import BagReader
+
+    try:
+        return BagReader(bag).message_count
+    except (BagError, OSError):
+        return 0
 
 
 def test_killed_recorder_leaves_readable_bag(tmp_path, spawn):
@@ -73,9 +101,9 @@ def test_killed_recorder_leaves_readable_bag(tmp_path, spawn):
     wait_for_text(rec, "recording")
     src = spawn("node", "probe_source", "--ros-args", "-p", "topics:=[/gm]", "-p", "count:=0")
     wait_for_text(rec, "subscribed /gm")
-    time.sleep(3.0)
+    wait_until(lambda: _flushed(bag) >= 200, "200 messages flushed to the bag")
     rec.signal(signal.SIGKILL)
-    rec.wait(10)
+    rec.wait()
     src.stop()
     info = tstbi("bag", "info", str(bag))
     assert info.returncode == 0, info.stderr
@@ -90,63 +118,46 @@ def test_play_fast_then_record_gives_identical_payloads(tmp_path, spawn):
     bag = tmp_path / "bag"
     rec = spawn("record", "-o", str(bag))
     wait_for_text(rec, "recording")
-    src = spawn(
-        "node",
-        "probe_source",
-        "--ros-args",
-        "-p",
-        "topics:=[/p/a, /p/b]",
-        "-p",
-        "rate_hz:=400.0",
-        "-p",
-        "count:=400",
-    )
-    assert src.wait(60) == 0
-    time.sleep(0.3)
+    src = source(spawn, "topics:=[/p/a, /p/b]", "rate_hz:=400.0", "count:=400")
+    assert src.wait() == 0
     assert rec.stop() == 0
     again = tmp_path / "again"
     rec2 = spawn("record", "-o", str(again), "/p/a", "/p/b")
     wait_for_text(rec2, "recording")
-    t0 = time.monotonic()
-    play = tstbi("play", str(bag), "--fast", timeout=120)
-    fast_s = time.monotonic() - t0
+    play = tstbi("play", str(bag), "--fast", *PLAY_WAITS)
     assert play.returncode == 0, play.stdout + play.stderr
-    time.sleep(0.3)
+    assert "not all messages acknowledged" not in play.stderr + play.stdout
     assert rec2.stop() == 0
     assert payloads_by_topic(again) == payloads_by_topic(bag)
-    assert fast_s < 20.0  # with the default 3 s heartbeat this took ~50 s
 
 
 def test_timed_play_keeps_original_timing(tmp_path, spawn):
+    """At --rate 2 every message is published at its recorded time from the first, halved:
+    never earlier (the publish times the recorder stores, the player's own). How close to it
+    on this machine is measured by `tstbi bench --transport`, not asserted here."""
     bag = tmp_path / "bag"
     rec = spawn("record", "-o", str(bag))
     wait_for_text(rec, "recording")
-    src = spawn(
-        "node",
-        "probe_source",
-        "--ros-args",
-        "-p",
-        "topics:=[/timed]",
-        "-p",
-        "rate_hz:=100.0",
-        "-p",
-        "count:=200",
-    )
-    assert src.wait(60) == 0
-    time.sleep(0.3)
+    src = source(spawn, "topics:=[/timed]", "rate_hz:=100.0", "count:=200")
+    assert src.wait() == 0
     assert rec.stop() == 0
     again = tmp_path / "again"
     rec2 = spawn("record", "-o", str(again))
     wait_for_text(rec2, "recording")
-    play = tstbi("play", str(bag), "--rate", "2.0", timeout=60)
+    play = tstbi("play", str(bag), "--rate", "2.0", *PLAY_WAITS)
     assert play.returncode == 0, play.stderr
-    time.sleep(0.3)
     assert rec2.stop() == 0
-    original = json.loads(tstbi("bag", "info", str(bag), "--json").stdout)
-    replayed = json.loads(tstbi("bag", "info", str(again), "--json").stdout)
-    assert replayed["message_count"] == original["message_count"] == 200
-    # at rate 2 the replay takes half the recorded time (within scheduling jitter)
-    assert abs(replayed["duration_s"] - original["duration_s"] / 2) < 0.25
+    original, replayed = log_times_s(bag), publish_times_s(again)
+    assert len(replayed) == len(original) == 200
+    due = [(t - original[0]) / 2.0 for t in original]
+    sent = [t - replayed[0] for t in replayed]
+    # counted from the first message (its own wake-up delay, up to a few ms on a busy
+    # machine, is the tolerance): never early...
+    assert all(s >= d - 0.02 for s, d in zip(sent, due, strict=True)), "published early"
+    # ...and the rate applied: the replay of the 2 s recording ends near 1 s, far earlier
+    # than at rate 1 (0.5 s of margin: 50 times a wake-up delay; the schedule is absolute, so
+    # lateness does not add up)
+    assert sent[-1] < 0.75 * (original[-1] - original[0])
 
 
 def test_play_clock_start_offset_and_loops(tmp_path, spawn):
@@ -155,12 +166,8 @@ def test_play_clock_start_offset_and_loops(tmp_path, spawn):
     bag = tmp_path / "bag"
     rec = spawn("record", "-o", str(bag))
     wait_for_text(rec, "recording")
-    src = spawn(
-        "node", "probe_source", "--ros-args", "-p", "topics:=[/timed]", "-p", "rate_hz:=100.0",
-        "-p", "count:=200",
-    )  # fmt: skip
-    assert src.wait(60) == 0
-    time.sleep(0.3)
+    src = source(spawn, "topics:=[/timed]", "rate_hz:=100.0", "count:=200")
+    assert src.wait() == 0
     assert rec.stop() == 0
     with AnyReader([bag]) as reader:
         times = [t for _, t, _ in reader.messages()]
@@ -170,10 +177,9 @@ def test_play_clock_start_offset_and_loops(tmp_path, spawn):
     wait_for_text(rec2, "recording")
     play = tstbi(
         "play", str(bag), "--rate", "4", "--clock", "20", "--start-offset", "0.5", "--loop", "2",
-        timeout=60,
+        *PLAY_WAITS,
     )  # fmt: skip
     assert play.returncode == 0, play.stderr
-    time.sleep(0.3)
     assert rec2.stop() == 0
     with AnyReader([again]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}

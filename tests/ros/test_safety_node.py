@@ -8,20 +8,37 @@ import math
 import time
 
 import pytest
-from conftest import wait_for_text
+from conftest import HANG_S, wait_for_text
 
 STATIONS = (("GM00", 0.0), ("GM08", 256.0), ("GM15", 480.0))
 
 
 class Feeder:
     """Publishes GroundMotion blocks for the default stations and TrainResponses of a
-    one-car train, clocked together (200 Hz samples, a response every 5 ms)."""
+    one-car train, clocked together (200 Hz samples, a response every 5 ms), as the
+    ground-motion node and the simulator do: each station's samples in blocks of up to
+    ``BLOCK`` (the stream's 10), then the responses to them.
+
+    Paced at ``RATE`` x real time, and never more than ``MAX_LEAD_S`` of model time ahead of
+    the newest response the node has decided on (its /safety_indices): on a slow or busy
+    machine the feeder waits for the node instead of letting its queue grow until the
+    responses' stamps read as stale (0.5 s), which would be a different test."""
+
+    BLOCK = 10
+    RATE = 4.0
+    MAX_LEAD_S = 0.1
 
     def __init__(self, name: str) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from tstbi_msgs.msg import GroundMotion, SpeedAdvisory, TrainResponse, TrainState
+        from tstbi_msgs.msg import (
+            GroundMotion,
+            SafetyIndices,
+            SpeedAdvisory,
+            TrainResponse,
+            TrainState,
+        )
 
         from tstbi_ros.ros.safety import LATCHED
 
@@ -45,17 +62,25 @@ class Feeder:
         self.node.create_subscription(
             SpeedAdvisory, "/speed_advisory", self.advisories.append, LATCHED
         )
+        self.decided_t = -math.inf  # model time of the newest indices the node published
+        self.node.create_subscription(SafetyIndices, "/safety_indices", self._on_indices, qos)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.k = 0  # sample index
         self.x = -5.0
+        self._t0 = time.monotonic()  # wall time of model time 0 at RATE
+        self._trusted_t = -math.inf  # newest response sent that the node should evaluate
+        self._stalled_at = math.nan  # decided_t when the node last stopped evaluating
+
+    def _on_indices(self, msg) -> None:
+        self.decided_t = max(self.decided_t, msg.model_time_s)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.01)
+        while (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(left, 0.01))
 
-    def wait_for(self, predicate, timeout: float = 15.0):
+    def wait_for(self, predicate, timeout: float = HANG_S):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.02)
@@ -66,13 +91,57 @@ class Feeder:
             "advisory not seen; got " + "; ".join(f"{a.level} {a.reason}" for a in self.advisories)
         )
 
+    def until(self, predicate, what: str, timeout: float = HANG_S):
+        """Spin until ``predicate()`` is true (returned), or fail naming ``what``."""
+        end = time.monotonic() + timeout
+        while not (got := predicate()):
+            if time.monotonic() > end:
+                raise AssertionError(f"{what}: not within {timeout:.0f} s")
+            self.executor.spin_once(timeout_sec=0.02)
+        return got
+
+    def call(self, client, request):
+        """A service call's response, spinning meanwhile."""
+        assert client.wait_for_service(timeout_sec=HANG_S), client.srv_name
+        fut = client.call_async(request)
+        self.until(fut.done, f"a response from {client.srv_name}")
+        return fut.result()
+
+    def matched(self, publisher) -> None:
+        """Spin until ``publisher`` has a subscriber."""
+        self.until(lambda: publisher.get_subscription_count() >= 1, f"{publisher.topic_name}")
+
     def wait_matched(self) -> None:
-        end = time.monotonic() + 30
+        end = time.monotonic() + HANG_S
         while time.monotonic() < end and (
             self.gm.get_subscription_count() < 1 or self.resp.get_subscription_count() < 1
         ):
             self.executor.spin_once(timeout_sec=0.05)
-        time.sleep(0.3)
+        self.spin(0.3)
+
+    def _keep_pace(self, t: float) -> None:
+        """Wait until model time ``t`` is due at RATE x real time (restarting the schedule
+        after a pause, so that time spent between steps is not made up in a burst), and
+        until the node has decided on responses up to MAX_LEAD_S before the newest trusted
+        one sent; when the node publishes no indices (untrusted input, no limit set, killed),
+        the wait gives up after 1 s without progress, and does not wait again until the node
+        has evaluated a response since."""
+        due = self._t0 + t / self.RATE
+        now = time.monotonic()
+        if due < now - 0.05:  # behind schedule (a pause between steps): start it again
+            self._t0 = now - t / self.RATE
+        elif due > now:
+            self.spin(due - now)
+        if self.decided_t == -math.inf or self.decided_t == self._stalled_at:
+            return  # the node has not evaluated a response (yet, or since it stalled)
+        seen, since = self.decided_t, time.monotonic()
+        while self.decided_t < self._trusted_t - self.MAX_LEAD_S:
+            self.executor.spin_once(timeout_sec=0.005)
+            if self.decided_t > seen:
+                seen, since = self.decided_t, time.monotonic()
+            elif time.monotonic() - since > 1.0:
+                self._stalled_at = seen  # no waiting again until it evaluates once more
+                return
 
     def step(
         self,
@@ -86,51 +155,62 @@ class Feeder:
         gm_nan_station: str | None = None,
         accel_y: float = 0.01,
     ):
-        """n samples (and responses), paced at 4x real time; `gm_nan_station`'s samples are
-        NaN while still marked QUALITY_OK."""
-        for _ in range(n):
-            t = (self.k + 1) / 200.0
+        """n samples (and responses), in blocks of up to BLOCK samples; `gm_nan_station`'s
+        samples are NaN while still marked QUALITY_OK."""
+        trusted = not (nan or stale or lowpass_hz != 20.0)
+        done = 0
+        while done < n:
+            m_block = min(self.BLOCK - self.k % self.BLOCK, n - done)
+            self._keep_pace((self.k + m_block) / 200.0)
             for sid, ch in STATIONS:
                 m = self.GroundMotion()
                 m.station_id, m.chainage_m, m.sample_rate_hz = sid, ch, 200.0
                 m.first_sample_index = self.k
-                m.accel_x, m.accel_y, m.accel_z = [0.0], [accel_y], [0.0]
-                if sid == gm_nan_station:
-                    m.accel_x, m.accel_y, m.accel_z = [math.nan], [math.nan], [math.nan]
+                value = math.nan if sid == gm_nan_station else 0.0
+                lateral = math.nan if sid == gm_nan_station else accel_y
+                m.accel_x, m.accel_z = [value] * m_block, [value] * m_block
+                m.accel_y = [lateral] * m_block
                 self.gm.publish(m)
-            r = self.TrainResponse()
-            r.header.stamp = self.node.get_clock().now().to_msg()
-            if stale:
-                r.header.stamp.sec -= 5
-            r.train_id = "T1"
-            r.model_time_s = t
-            self.x += 83.0 / 200.0
-            r.train_chainage_m, r.speed_mps = self.x, 83.0
-            r.n_cars, r.n_wheelsets = 1, 4
-            static = [70e3] * 8
-            p = [70e3] * 8
-            if nan:
-                p[3] = math.nan
-            r.wheel_vertical_force_n = p
-            r.wheel_lateral_force_n = [q_n] * 8
-            r.wheel_static_load_n = static
-            r.wheel_contact = [0] * 8
-            r.wheelset_lateral_force_n = [2 * q_n if h_n is None else h_n] * 4
-            r.carbody_accel_lateral_mps2 = [0.01]
-            r.carbody_accel_vertical_mps2 = [0.01]
-            # the evaluated channels as the model would give them for steady forces
-            r.force_lowpass_hz, r.sliding_window_m, r.wheel_load_floor = lowpass_hz, 2.0, 0.05
-            qn = r.wheel_lateral_force_n
-            qp = [q / max(pv, 0.05 * st) for q, pv, st in zip(qn, p, static, strict=True)]
-            unl = [(st - pv) / st for pv, st in zip(p, static, strict=True)]
-            r.derailment_factor_2m, r.derailment_factor_2m_peak = qp, [abs(v) for v in qp]
-            r.wheel_unloading_lp, r.wheel_unloading_lp_peak = unl, unl
-            r.wheelset_lateral_force_2m_n = list(r.wheelset_lateral_force_n)
-            r.wheelset_lateral_force_2m_peak_n = [abs(v) for v in r.wheelset_lateral_force_n]
-            r.wheel_climbing = [1 if climbing else 0] + [0] * 7
-            self.resp.publish(r)
-            self.k += 1
-            self.spin(1.0 / 800.0)
+            for _ in range(m_block):
+                self.k += 1
+                self._respond(self.k / 200.0, q_n, h_n, nan, stale, lowpass_hz, climbing)
+                if trusted:
+                    self._trusted_t = self.k / 200.0
+            done += m_block
+            self.executor.spin_once(timeout_sec=0.0)
+
+    def _respond(self, t, q_n, h_n, nan, stale, lowpass_hz, climbing) -> None:
+        r = self.TrainResponse()
+        r.header.stamp = self.node.get_clock().now().to_msg()
+        if stale:
+            r.header.stamp.sec -= 5
+        r.train_id = "T1"
+        r.model_time_s = t
+        self.x += 83.0 / 200.0
+        r.train_chainage_m, r.speed_mps = self.x, 83.0
+        r.n_cars, r.n_wheelsets = 1, 4
+        static = [70e3] * 8
+        p = [70e3] * 8
+        if nan:
+            p[3] = math.nan
+        r.wheel_vertical_force_n = p
+        r.wheel_lateral_force_n = [q_n] * 8
+        r.wheel_static_load_n = static
+        r.wheel_contact = [0] * 8
+        r.wheelset_lateral_force_n = [2 * q_n if h_n is None else h_n] * 4
+        r.carbody_accel_lateral_mps2 = [0.01]
+        r.carbody_accel_vertical_mps2 = [0.01]
+        # the evaluated channels as the model would give them for steady forces
+        r.force_lowpass_hz, r.sliding_window_m, r.wheel_load_floor = lowpass_hz, 2.0, 0.05
+        qn = r.wheel_lateral_force_n
+        qp = [q / max(pv, 0.05 * st) for q, pv, st in zip(qn, p, static, strict=True)]
+        unl = [(st - pv) / st for pv, st in zip(p, static, strict=True)]
+        r.derailment_factor_2m, r.derailment_factor_2m_peak = qp, [abs(v) for v in qp]
+        r.wheel_unloading_lp, r.wheel_unloading_lp_peak = unl, unl
+        r.wheelset_lateral_force_2m_n = list(r.wheelset_lateral_force_n)
+        r.wheelset_lateral_force_2m_peak_n = [abs(v) for v in r.wheelset_lateral_force_n]
+        r.wheel_climbing = [1 if climbing else 0] + [0] * 7
+        self.resp.publish(r)
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -148,7 +228,7 @@ def safety(spawn, *params: str):
     for p in params:
         args += ["-p", p]
     proc = spawn(*args)
-    wait_for_text(proc, "until the pipeline is healthy", timeout=60)
+    wait_for_text(proc, "until the pipeline is healthy")
     return proc
 
 
@@ -178,21 +258,11 @@ def test_late_joiner_latch_and_acknowledge(spawn, feeder):
     feeder.node.create_subscription(
         feeder.SpeedAdvisory, "/speed_advisory", late.append, feeder.LATCHED
     )
-    end = time.monotonic() + 10
-    while not late and time.monotonic() < end:
-        feeder.spin(0.05)
-    assert late and late[0].level == 3 and late[0].sequence == stop.sequence
+    feeder.until(lambda: late, "the advisory in force, for a late joiner")
+    assert late[0].level == 3 and late[0].sequence == stop.sequence
     get = feeder.node.create_client(GetAdvisory, "/safety/get_advisory")
     ack = feeder.node.create_client(AcknowledgeStop, "/safety/acknowledge_stop")
-    assert get.wait_for_service(timeout_sec=10) and ack.wait_for_service(timeout_sec=10)
-
-    def call(client, req):
-        fut = client.call_async(req)
-        end = time.monotonic() + 10
-        while not fut.done() and time.monotonic() < end:
-            feeder.spin(0.02)
-        return fut.result()
-
+    call = feeder.call
     got = call(get, GetAdvisory.Request())
     assert got.valid and got.advisory.level == 3 and got.advisory.latched
     wrong = call(ack, AcknowledgeStop.Request(operator_id="disp-1", sequence=stop.sequence + 9))
@@ -262,7 +332,7 @@ def test_silent_simulator_and_bad_train_state(spawn, feeder):
     # the simulator and the seismographs go silent: CAUTION (no alert active), reason said.
     # Whichever silence the node's check sees first raises it (the two stop within a few ms;
     # a second cause at the same level is no new advisory).
-    silent = feeder.wait_for(lambda a: a.level == 1 and a.sequence > first.sequence, timeout=5.0)
+    silent = feeder.wait_for(lambda a: a.level == 1 and a.sequence > first.sequence)
     assert "no TrainResponse for" in silent.reason or "no GroundMotion for" in silent.reason
     assert set(silent.causes) <= {"simulator_silent", "ground_motion_stale"}, silent.causes
     feeder.step(900)  # data again: PROCEED after the hold
@@ -331,7 +401,7 @@ def test_dispatch_client_example_gets_and_acknowledges_a_stop(spawn, feeder, tmp
                 "--ack-after",
                 "1",
                 "--timeout",
-                "90",
+                str(HANG_S),
                 "--exit-after-release",
             ],
             stdout=out,
@@ -339,15 +409,15 @@ def test_dispatch_client_example_gets_and_acknowledges_a_stop(spawn, feeder, tmp
             cwd=repo,
         )
         try:
-            end = time.monotonic() + 60
+            end = time.monotonic() + HANG_S
             while "in_force" not in log.read_text() and time.monotonic() < end:
                 feeder.step(20)  # healthy data meanwhile: a silent simulator reads CAUTION
             feeder.step(20, q_n=70e3, h_n=0.0)  # a derailment-factor exceedance: STOP
             stop = feeder.wait_for(lambda a: a.level == 3)
-            end = time.monotonic() + 60
+            end = time.monotonic() + HANG_S
             while client.poll() is None and time.monotonic() < end:
                 feeder.step(40)  # healthy, quiet data: the STOP may be released
-            assert client.wait(30) == 0, log.read_text()
+            assert client.wait(HANG_S) == 0, log.read_text()
         finally:
             if client.poll() is None:
                 client.kill()
@@ -363,6 +433,7 @@ def test_dispatch_client_example_gets_and_acknowledges_a_stop(spawn, feeder, tmp
     assert not acks[-1]["now"]["latched"]
 
 
+@pytest.mark.slow  # worker processes or a dask cluster: the full suite
 def test_the_what_ifs_run_on_a_dask_cluster_or_locally_when_it_cannot_be_reached(spawn):
     """lookahead_scheduler: the safety node connects to a dask.distributed scheduler (a
     LocalCluster on loopback) and its workers build the look-ahead model before the first
@@ -383,12 +454,12 @@ def test_the_what_ifs_run_on_a_dask_cluster_or_locally_when_it_cannot_be_reached
             "-p",
             f"lookahead_scheduler:={cluster.scheduler_address}",
         )
-        wait_for_text(proc, "until the pipeline is healthy", timeout=180)
+        wait_for_text(proc, "until the pipeline is healthy")
         assert f"look-ahead on dask scheduler {cluster.scheduler_address}: 1 workers" in (
             proc.output()
         )
         assert proc.stop() == 0
     proc = spawn("node", "safety", "--ros-args", "-p", "lookahead_scheduler:=tcp://127.0.0.1:9")
-    wait_for_text(proc, "until the pipeline is healthy", timeout=120)
+    wait_for_text(proc, "until the pipeline is healthy")
     out = proc.output()
     assert "dask scheduler tcp://127.0.0.1:9 not usable" in out and "runs locally" in out

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import obspy
 import pytest
-from conftest import read_messages, wait_for_text
+from conftest import HANG_S, read_messages, wait_for_text, wait_until
 from seedlink_server import SeedLinkServer, records_of
 
 from tstbi_ros.groundmotion.scenario import load_scenario
@@ -76,6 +76,49 @@ def _scenarios(tmp_path, files, server):
     return replay, live
 
 
+class _Decided:
+    """Follows /train_response and /safety_indices from this process, so that a run ends
+    once the safety node has decided on every response (not after a fixed wait, which a
+    loaded machine overruns)."""
+
+    def __init__(self) -> None:
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from tstbi_msgs.msg import SafetyIndices, TrainResponse
+
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = rclpy.create_node("seedlink_test_watcher")
+        self.response_t = self.indices_t = -1.0
+        self.changed = time.monotonic()
+        self.node.create_subscription(TrainResponse, "/train_response", self._on_response, 5000)
+        self.node.create_subscription(SafetyIndices, "/safety_indices", self._on_indices, 5000)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _on_response(self, msg) -> None:
+        self.response_t = max(self.response_t, msg.model_time_s)
+
+    def _on_indices(self, msg) -> None:
+        self.indices_t, self.changed = max(self.indices_t, msg.model_time_s), time.monotonic()
+
+    def wait(self) -> None:
+        """Until the indices reach the newest response, or none came for 5 s (responses the
+        node does not trust have no indices)."""
+        wait_until(
+            lambda: self.indices_t >= self.response_t > 0 or time.monotonic() - self.changed > 5.0,
+            "the safety node's decisions on every response",
+        )
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
 def _run(tmp_path, spawn, name, scenario):
     bag = tmp_path / name
     rec = spawn("record", "-o", str(bag), "/speed_advisory", "/train_response", "/diagnostics")
@@ -98,9 +141,10 @@ def _run(tmp_path, spawn, name, scenario):
         "-p",
         "lookahead_mode:=none",
     )
-    wait_for_text(sim, "responses every", timeout=120)
-    wait_for_text(safety, "until the pipeline is healthy", timeout=120)
-    wait_for_text(rec, "subscribed /train_response", timeout=20)
+    wait_for_text(sim, "responses every")
+    wait_for_text(safety, "until the pipeline is healthy")
+    wait_for_text(rec, "subscribed /train_response")
+    decided = _Decided()
     gm = spawn(
         "node",
         "ground_motion",
@@ -108,13 +152,17 @@ def _run(tmp_path, spawn, name, scenario):
         "-p",
         f"scenario:={scenario}",
         "-p",
-        "min_subscribers:=3",
+        "min_subscribers:=2",  # the simulator and the safety node
         "-p",
-        "wait_for_subscribers_s:=30.0",
+        f"wait_for_subscribers_s:={HANG_S}",
     )
-    assert gm.wait(120) == 0, gm.output()
-    assert sim.wait(120) == 0, sim.output()
-    time.sleep(1.0)
+    try:
+        assert gm.wait() == 0, gm.output()
+        assert sim.wait() == 0, sim.output()
+        decided.wait()
+        time.sleep(1.0)  # and the silence of the streams' end, 0.5 s, said
+    finally:
+        decided.close()
     safety.stop()
     assert rec.stop() == 0
     return (

@@ -27,10 +27,10 @@ def crossing(tmp_path, spawn, name: str, realtime: bool):
         "-p",
         "irregularity_seed:=3",
     )
-    wait_for_text(sim, "responses every", timeout=60)
+    wait_for_text(sim, "responses every")
     # the ground motion clocks the simulator at once; a response published before the recorder
     # has matched it is gone (volatile, as with `ros2 bag record`), so the stream waits for it
-    wait_for_text(rec, "subscribed /train_response", timeout=20)
+    wait_for_text(rec, "subscribed /train_response")
     gm = spawn(
         "node",
         "ground_motion",
@@ -42,8 +42,8 @@ def crossing(tmp_path, spawn, name: str, realtime: bool):
         "-p",
         "alerts:=false",
     )
-    assert gm.wait(60) == 0, gm.output()
-    assert sim.wait(60) == 0, sim.output()
+    assert gm.wait() == 0, gm.output()
+    assert sim.wait() == 0, sim.output()
     time.sleep(0.5)
     assert rec.stop() == 0
     return read_messages(bag, "/train_response")

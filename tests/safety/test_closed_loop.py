@@ -6,11 +6,10 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import tstbi
 
 from tstbi_ros.model.simulation import TrainPath
 from tstbi_ros.safety.ground import StationRecords
@@ -135,13 +134,7 @@ def test_the_instant_table_is_never_above_the_what_ifs_on_the_demo_crossing():
 def test_closed_loop_command_prints_both_loops():
     """``tstbi closed-loop`` on the default crossing: both loops, their advisories and the
     peaks (the seed case: REDUCE_SPEED then STOP, the peak H over its limit either way)."""
-    r = subprocess.run(
-        [sys.executable, "-m", "tstbi_ros", "closed-loop", "--no-lookahead", "--json"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    r = tstbi("closed-loop", "--no-lookahead", "--json")
     assert r.returncode == 0, r.stderr[-3000:]
     res = json.loads(r.stdout)
     for name in ("open_loop", "closed_loop"):

@@ -100,6 +100,7 @@ def test_probe_order_holds_every_what_if_the_search_asks_for():
             assert at == sorted(at)
 
 
+@pytest.mark.slow  # worker processes or a dask cluster: the full suite
 def test_parallel_what_ifs_answer_as_the_serial_search(lookahead):
     """The what-ifs on a local pool of worker processes, and on a dask.distributed cluster (a
     LocalCluster on loopback) by the same code path: the serial search's target, every
