@@ -5,7 +5,9 @@ advisories as the file replay of the same records."""
 
 from __future__ import annotations
 
+import re
 import time
+from importlib.resources import files as package_files
 
 import numpy as np
 import obspy
@@ -76,6 +78,19 @@ def _scenarios(tmp_path, files, server):
     return replay, live
 
 
+def _sample_clocked_policy(tmp_path):
+    """The packaged policy with the wall-clock watchdogs at 30 s: a loaded machine that
+    delays a block or a response past 0.5 s (a STOP during the alert, tested elsewhere) must
+    not change what this test compares, the decisions the samples make."""
+    text = (package_files("tstbi_ros") / "data/safety/policy.toml").read_text()
+    for key in ("response_timeout_s", "ground_motion_timeout_s", "train_state_timeout_s"):
+        text, n = re.subn(rf"^{key} = [0-9.]+", f"{key} = 30.0", text, flags=re.M)
+        assert n == 1, key
+    path = tmp_path / "policy.toml"
+    path.write_text(text)
+    return path
+
+
 class _Decided:
     """Follows /train_response and /safety_indices from this process, so that a run ends
     once the safety node has decided on every response (not after a fixed wait, which a
@@ -119,7 +134,7 @@ class _Decided:
         self.node.destroy_node()
 
 
-def _run(tmp_path, spawn, name, scenario):
+def _run(tmp_path, spawn, name, scenario, policy=""):
     bag = tmp_path / name
     rec = spawn("record", "-o", str(bag), "/speed_advisory", "/train_response", "/diagnostics")
     wait_for_text(rec, "recording")
@@ -140,6 +155,7 @@ def _run(tmp_path, spawn, name, scenario):
         f"scenario:={scenario}",
         "-p",
         "lookahead_mode:=none",
+        *(("-p", f"policy_file:={policy}") if policy else ()),
     )
     wait_for_text(sim, "responses every")
     wait_for_text(safety, "until the pipeline is healthy")
@@ -180,8 +196,9 @@ def test_seedlink_feed_decides_as_the_file_replay(tmp_path, spawn):
     )
     with SeedLinkServer(records, rate=1.0) as server:
         replay, live = _scenarios(tmp_path, files, server.address)
-        adv_file, resp_file, _d, _log = _run(tmp_path, spawn, "file", replay)
-        adv_live, resp_live, diags, log = _run(tmp_path, spawn, "live", live)
+        policy = _sample_clocked_policy(tmp_path)
+        adv_file, resp_file, _d, _log = _run(tmp_path, spawn, "file", replay, policy)
+        adv_live, resp_live, diags, log = _run(tmp_path, spawn, "live", live, policy)
     assert "SeedLink feed ended by the server" in log and "late_samples 0" in log
     assert len(resp_live) == len(resp_file) > 0.9 * SECONDS * 100
     for a, b in zip(resp_file, resp_live, strict=True):
@@ -229,7 +246,9 @@ def test_a_live_station_falling_silent_during_an_alert_stops_the_train(tmp_path,
     assert stops, [(a.level, a.reason) for a in adv]
     first = stops[0]
     assert first.latched
-    assert set(first.causes) & {"ground_motion_stale", "simulator_silent"}, first.causes
+    assert set(first.causes) & {"ground_motion_stale", "simulator_silent"}, [
+        (a.level, a.model_time_s, a.reason) for a in adv
+    ]
     index_names = {"derailment_factor", "wheel_unloading", "wheelset_lateral_force"}
     assert not set(first.causes) & index_names
     assert "GM08" in first.reason or "TrainResponse" in first.reason
