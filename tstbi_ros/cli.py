@@ -38,13 +38,16 @@ def _cmd_node(ns: argparse.Namespace, extra: list[str]) -> int:
 
 
 def _cmd_launch(ns: argparse.Namespace, extra: list[str]) -> int:
-    from tstbi_ros.ros.launch_config import LaunchConfigError, load_launch_config
+    from tstbi_ros.ros.launch_config import LaunchConfigError, load_launch_config, with_keys_dir
     from tstbi_ros.ros.launcher import Launcher, run_single_process
     from tstbi_ros.ros.nodes import NODE_KINDS, node_class
     from tstbi_ros.ros.params import ParameterError, validate_parameters
 
+    def declares_keys(kind: str) -> bool:
+        return any(p.name == "keys_dir" for p in node_class(kind).PARAMETERS)
+
     try:
-        config = load_launch_config(ns.config, set(NODE_KINDS))
+        config = with_keys_dir(load_launch_config(ns.config, set(NODE_KINDS)), declares_keys)
         for spec in config.nodes:  # every parameter checked before any node starts
             validate_parameters(
                 f"{config.source}: node {spec.name!r} ({spec.kind})",
@@ -231,6 +234,34 @@ def _cmd_gm(ns: argparse.Namespace, extra: list[str]) -> int:
             f"station {station['station']}: JMA instrumental intensity (3 components) "
             f"{station['jma_intensity']:.2f} [{station['jma_class']}]"
         )
+    return EXIT_OK
+
+
+def _cmd_keys(ns: argparse.Namespace, extra: list[str]) -> int:
+    from tstbi_ros.security.errors import KeyFileError
+    from tstbi_ros.security.keys import create_keys
+
+    def names(text: str) -> list[str]:
+        return [n.strip() for n in text.split(",") if n.strip()]
+
+    stations = names(ns.stations)
+    if not stations:
+        from tstbi_ros.groundmotion.scenario import load_layout
+
+        stations = [s.station_id for s in load_layout(ns.scenario or None).stations]
+    try:
+        written = create_keys(
+            ns.dir, stations=stations, trains=names(ns.trains), operators=names(ns.operators)
+        )
+    except KeyFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    for path in written:
+        print(path)
+    print(
+        f"{len(written)} keys in {ns.dir} (0600): give the folder to the nodes as keys_dir, "
+        "each operator's file to that operator only"
+    )
     return EXIT_OK
 
 
@@ -894,6 +925,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bridge", type=Path, help="bridge TOML (default: the embedded one)")
     p.add_argument("--track", type=Path, help="track TOML (default: the embedded one)")
     p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("keys", help="authentication keys for the nodes and operators")
+    q = p.add_subparsers(dest="keys_command", required=True).add_parser(
+        "create",
+        help="write a new key per station source, train (its safety node) and operator into "
+        "DIR (files 0600; existing keys are never overwritten)",
+    )
+    q.add_argument("dir", type=Path, help="the key folder (created 0700)")
+    q.add_argument(
+        "--stations",
+        default="",
+        help="station ids, comma separated (default: the stations of --scenario)",
+    )
+    q.add_argument(
+        "--scenario", default="", help="ground-motion scenario TOML (default: the embedded one)"
+    )
+    q.add_argument("--trains", default="T1", help="train ids, comma separated")
+    q.add_argument("--operators", default="dispatch", help="operator names, comma separated")
+    q.set_defaults(func=_cmd_keys)
 
     p = sub.add_parser(
         "warm",

@@ -13,3 +13,11 @@ uint8 trigger                        # one of TRIGGER_*
 float64 pga_mps2                     # peak horizontal ground acceleration so far (m/s^2)
 float64 jma_intensity                # JMA instrumental intensity so far (dimensionless); NaN unknown
 builtin_interfaces/Time trigger_time # record time of the sample that fired the trigger
+
+# Authentication (README "Authenticated data and commands"): the signer's key and counter, and
+# an HMAC-SHA256 tag over a canonical encoding of every other field (tstbi_ros.ros.auth). A
+# receiver with the key folder verifies all three; without keys the fields are empty and the
+# node says it runs unauthenticated.
+string auth_key_id                   # the key that signed it, e.g. "station:GM00"; "": unsigned
+uint64 auth_counter                  # grows with every message the key signs (replays refused)
+uint8[] auth_tag                     # 32 bytes; empty: unsigned

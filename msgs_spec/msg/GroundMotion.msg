@@ -22,3 +22,11 @@ uint8 quality                       # one of QUALITY_*
 string quality_detail               # what was wrong, empty when quality is QUALITY_OK
 bool end_of_stream                  # true on the last block the station will send (a live
                                    # feed may end with a block of no samples that only says so)
+
+# Authentication (README "Authenticated data and commands"): the signer's key and counter, and
+# an HMAC-SHA256 tag over a canonical encoding of every other field (tstbi_ros.ros.auth). A
+# receiver with the key folder verifies all three; without keys the fields are empty and the
+# node says it runs unauthenticated.
+string auth_key_id                   # the key that signed it, e.g. "station:GM00"; "": unsigned
+uint64 auth_counter                  # grows with every message the key signs (replays refused)
+uint8[] auth_tag                     # 32 bytes; empty: unsigned

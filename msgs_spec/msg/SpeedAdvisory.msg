@@ -17,3 +17,11 @@ string reason                        # human-readable cause
 string[] causes                      # machine-readable causes (index names, trigger names)
 uint64 sequence                      # increases by one with every published change
 bool latched                         # STOP held until dispatch acknowledges it
+
+# Authentication (README "Authenticated data and commands"): the signer's key and counter, and
+# an HMAC-SHA256 tag over a canonical encoding of every other field (tstbi_ros.ros.auth). A
+# receiver with the key folder verifies all three; without keys the fields are empty and the
+# node says it runs unauthenticated.
+string auth_key_id                   # the key that signed it, e.g. "station:GM00"; "": unsigned
+uint64 auth_counter                  # grows with every message the key signs (replays refused)
+uint8[] auth_tag                     # 32 bytes; empty: unsigned
