@@ -12,12 +12,71 @@
 
 from __future__ import annotations
 
+import inspect
 from collections import Counter
 from collections.abc import Callable
 
 
+def _binds(callback: Callable, n: int) -> bool:
+    try:
+        inspect.signature(callback).bind(*range(n))
+        return True
+    except TypeError:
+        return False
+
+
+def takes_info(callback: Callable) -> bool:
+    """True when ``callback`` takes (message, MessageInfo): rclpy passes the info (whose
+    ``publication_sequence_number`` counts per writer) only to a callback of exactly two
+    parameters, so every wrapper keeps its callback's arity."""
+    return not _binds(callback, 1) and _binds(callback, 2)
+
+
+def same_arity(callback: Callable, run: Callable[..., None]) -> Callable:
+    """``run(*args)`` as a callable of ``callback``'s arity: none (a timer), the message, or
+    the message and its MessageInfo."""
+    if takes_info(callback):
+
+        def with_info(msg, info) -> None:
+            run(msg, info)
+
+        return with_info
+    if _binds(callback, 1):
+
+        def message_only(msg) -> None:
+            run(msg)
+
+        return message_only
+
+    def no_args() -> None:
+        run()
+
+    return no_args
+
+
 class CallbackError(RuntimeError):
     """An unexpected exception in a subscription or timer callback."""
+
+
+class RateLimitedLog:
+    """At most one line per key and ``period_s``: the first at once, the next one saying how
+    many came meanwhile (a storm of alerts, 1000 per second, logs one line a second)."""
+
+    def __init__(self, logger, period_s: float = 1.0) -> None:
+        self.logger, self.period_s = logger, period_s
+        self._state: dict[str, tuple[float, int]] = {}  # key -> (last logged, since then)
+
+    def info(self, key: str, text: str) -> None:
+        import time
+
+        now = time.monotonic()
+        last, held = self._state.get(key, (-float("inf"), 0))
+        if now - last < self.period_s:
+            self._state[key] = (last, held + 1)
+            return
+        more = f" (and {held} more in the last {now - last:.1f} s)" if held else ""
+        self.logger.info(text + more)
+        self._state[key] = (now, 0)
 
 
 class InputFaults:
@@ -52,4 +111,4 @@ def guarded(node, topic: str, callback: Callable) -> Callable:
                 text += f" (and the fail-safe output failed: {inner})"
             node.error = CallbackError(text)
 
-    return run
+    return same_arity(callback, run)

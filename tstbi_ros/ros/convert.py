@@ -1,0 +1,187 @@
+"""Core records to messages and back, in one place (no node state): stamps and seconds, the
+ground-motion block and alert, the advisory a node publishes or answers with, the safety
+indices, the train's state.
+
+Every builder sets every field: a default-initialised field must never reach a reader as
+"all clear" (level 0 is PROCEED, status 0 is OK, quality 0 is OK). ``tests/ros/test_convert``
+builds each message from a record whose values all differ from the defaults and checks that
+no field is left at its default.
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from tstbi_msgs.msg import (
+    EarthquakeAlert,
+    GroundMotion,
+    SafetyIndex,
+    SafetyIndices,
+    SpeedAdvisory,
+    TrainState,
+)
+
+from tstbi_ros.codes import AdvisoryLevel
+from tstbi_ros.control.braking import BrakingParams
+from tstbi_ros.safety.advisory import Advisory
+from tstbi_ros.safety.indices import IndexState
+
+
+def seconds(stamp) -> float:
+    """A ``builtin_interfaces/Time`` (or a header stamp) in seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def set_time(stamp, t_s: float) -> None:
+    """Write ``t_s`` (s) into a ``builtin_interfaces/Time``; the nanoseconds never reach 1 s."""
+    sec = math.floor(t_s)
+    stamp.sec = int(sec)
+    stamp.nanosec = min(round((t_s - sec) * 1e9), 999_999_999)
+
+
+def time_msg(t_s: float) -> Time:
+    out = Time()
+    set_time(out, t_s)
+    return out
+
+
+def advisory_message(a: Advisory, train_id: str, stamp: Time) -> SpeedAdvisory:
+    """The SpeedAdvisory for ``a``, decided at ``stamp``."""
+    m = SpeedAdvisory()
+    m.header.stamp = stamp
+    m.header.frame_id = "line"
+    m.train_id = train_id
+    m.model_time_s = float(a.t_s)
+    m.level = int(a.level)
+    m.target_speed_mps = float(a.target_speed_mps)
+    m.reason = a.reason
+    m.causes = list(a.causes)
+    m.sequence = int(a.sequence)
+    m.latched = bool(a.latched)
+    return m
+
+
+def not_served_advisory(train_id: str, reason: str, stamp: Time) -> SpeedAdvisory:
+    """What a node answers for a train it does not advise: STOP (target 0), the reason
+    naming the train, no model time, sequence 0 (no advisory of this node's), not latched
+    (nothing to acknowledge) - never a default-initialised PROCEED."""
+    return advisory_message(
+        Advisory(
+            t_s=math.nan,
+            level=AdvisoryLevel.STOP,
+            target_speed_mps=0.0,
+            reason=reason,
+            causes=("train_not_served",),
+            sequence=0,
+            latched=False,
+        ),
+        train_id,
+        stamp,
+    )
+
+
+def fill_block_message(msg: GroundMotion, block, epoch_s: float, sample_rate_hz: float) -> None:
+    """``msg`` carries ``block`` (``groundmotion.stream.Block``) of a stream whose sample 0 is
+    at ``epoch_s`` on the record clock (the header stamp is the caller's)."""
+    msg.header.frame_id = "line"
+    msg.sample_rate_hz = sample_rate_hz
+    msg.station_id = block.station_id
+    msg.chainage_m = float(block.chainage_m)
+    msg.first_sample_index = block.first_sample_index
+    set_time(msg.first_sample_time, epoch_s + block.first_sample_index / sample_rate_hz)
+    msg.accel_x = block.x
+    msg.accel_y = block.y
+    msg.accel_z = block.z
+    msg.quality = block.quality
+    msg.quality_detail = block.quality_detail
+    msg.end_of_stream = block.end_of_stream
+
+
+def alert_message(block, alert, epoch_s: float, sample_rate_hz: float) -> EarthquakeAlert:
+    """The EarthquakeAlert for ``alert`` (``groundmotion.alerts.Alert``) fired in ``block``
+    (the header stamp is the caller's)."""
+    msg = EarthquakeAlert()
+    msg.header.frame_id = "line"
+    msg.station_id = block.station_id
+    msg.chainage_m = block.chainage_m
+    msg.trigger = alert.trigger
+    msg.pga_mps2 = float(alert.pga_mps2)
+    msg.jma_intensity = float(alert.jma_intensity)
+    set_time(msg.trigger_time, epoch_s + alert.sample_index / sample_rate_hz)
+    return msg
+
+
+def index_message(s: IndexState) -> SafetyIndex:
+    """One index as the safety node publishes it (NaN reliability: unknown)."""
+    ix = SafetyIndex()
+    ix.name, ix.unit = s.name, s.unit
+    ix.value, ix.limit, ix.peak_value = float(s.value), float(s.limit), float(s.peak_value)
+    ix.peak_limit = float(s.peak_value / s.peak_ratio) if s.peak_ratio > 0 else ix.limit
+    ix.car, ix.wheelset = max(s.car, 0), max(s.wheelset, 0)
+    ix.side = int(s.side)
+    ix.reliability = float(s.reliability)
+    ix.comfort_only = bool(s.comfort_only)
+    return ix
+
+
+def indices_message(
+    states: list[IndexState],
+    *,
+    train_id: str,
+    limit_set: str,
+    model_time_s: float,
+    advisory_sequence: int,
+    stamp: Time,
+) -> SafetyIndices:
+    """The indices evaluated on a trusted response (``valid``; untrusted input has none)."""
+    m = SafetyIndices()
+    m.header.stamp = stamp
+    m.header.frame_id = "line"
+    m.train_id = train_id
+    m.model_time_s = float(model_time_s)
+    m.limit_set = limit_set
+    m.valid = True
+    m.detail = ""
+    m.advisory_sequence = int(advisory_sequence)
+    m.indices = [index_message(s) for s in states]
+    return m
+
+
+def train_state_message(
+    *,
+    train_id: str,
+    chainage_m: float,
+    speed_mps: float,
+    accel_mps2: float,
+    model_time_s: float,
+    braking: BrakingParams,
+    stamp: Time,
+) -> TrainState:
+    """The train's state at ``model_time_s`` (along the line, chainage increasing), with the
+    braking it applies."""
+    m = TrainState()
+    m.header.stamp = stamp
+    m.header.frame_id = "line"
+    m.train_id = train_id
+    m.chainage_m = float(chainage_m)
+    m.speed_mps = float(speed_mps)
+    m.accel_mps2 = float(accel_mps2)
+    m.direction = TrainState.DIRECTION_INCREASING
+    m.model_time_s = float(model_time_s)
+    m.service_brake_mps2 = float(braking.service_mps2)
+    m.emergency_brake_mps2 = float(braking.emergency_mps2)
+    m.brake_delay_s = float(braking.delay_s)
+    return m
+
+
+def braking_of(msg: TrainState) -> BrakingParams | None:
+    """The braking a TrainState says its train applies (None: not said, or not rates)."""
+    try:
+        return BrakingParams(
+            float(msg.service_brake_mps2),
+            float(msg.emergency_brake_mps2),
+            float(msg.brake_delay_s),
+        )
+    except ValueError:
+        return None
