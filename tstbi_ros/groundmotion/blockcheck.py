@@ -3,8 +3,10 @@
 A flag is not a value: the quality field can make a block worse, never better. A block is
 
 - **malformed** when it cannot even be placed in its station's stream (unknown station,
-  sample rate not the scenario's, component arrays of different lengths, no samples): it is
-  dropped and counted, and the samples it should have carried become a gap;
+  sample rate not the scenario's, component arrays of different lengths, no samples, more
+  than ``MAX_BLOCK_S`` of samples - checked before any other work, so that a block of a
+  million samples costs nothing): it is dropped and counted, and the samples it should have
+  carried become a gap;
 - **invalid** when it can be placed but its values cannot be trusted: a non-finite sample,
   one beyond the physical bound ``MAX_ABS_ACCEL_MPS2``, or the sender's own QUALITY_INVALID
   flag. Its samples are not integrated: they are handled as missing (the gap rule);
@@ -27,8 +29,15 @@ from tstbi_ros.groundmotion.record import QUALITY_CLIPPED, QUALITY_GAP, QUALITY_
 # ground accelerations ever recorded are about 4 g (Iwate-Miyagi 2008, three components); a
 # value beyond this bound is an instrument or transmission fault, not ground motion.
 MAX_ABS_ACCEL_MPS2 = 50.0
+# Longest block accepted (s of samples): a stream sends blocks of tens of milliseconds (a
+# SeedLink record holds about a second); one of minutes is a fault, not data to integrate.
+MAX_BLOCK_S = 10.0
 
 OK, DEGRADED, INVALID, MALFORMED = "ok", "degraded", "invalid", "malformed"
+# Not a wire code (quality is uint8): the receiver itself found the block's times wrong
+# (groundmotion/blocktime.py); the detail is the whole reason.
+FOUND_INVALID_ON_RECEIPT = -1
+
 _FLAG_NAMES = {QUALITY_GAP: "gap", QUALITY_CLIPPED: "clipped", QUALITY_INVALID: "invalid"}
 
 
@@ -53,7 +62,8 @@ def check_block(
     quality_detail: str = "",
     max_abs_mps2: float = MAX_ABS_ACCEL_MPS2,
 ) -> BlockVerdict:
-    """The verdict on one block's content (the station and its order are the caller's)."""
+    """The verdict on one block's content (the station and its order are the caller's); the
+    arrays may be any sequence (their lengths are checked before they are read)."""
     if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
         return BlockVerdict(MALFORMED, f"sample_rate_hz = {sample_rate_hz} Hz is not > 0", 0)
     if abs(sample_rate_hz - expected_rate_hz) > 1e-9 * expected_rate_hz:
@@ -62,6 +72,15 @@ def check_block(
             f"sample_rate_hz = {sample_rate_hz:g} Hz, the scenario's is {expected_rate_hz:g} Hz",
             0,
         )
+    longest = round(MAX_BLOCK_S * expected_rate_hz)
+    if max(len(x), len(y), len(z)) > longest:
+        return BlockVerdict(
+            MALFORMED,
+            f"{max(len(x), len(y), len(z))} samples in one block, more than {MAX_BLOCK_S:g} s "
+            f"({longest}) at {expected_rate_hz:g} Hz",
+            0,
+        )
+    x, y, z = (np.asarray(a, dtype=float) for a in (x, y, z))
     sizes = (x.size, y.size, z.size)
     if len(set(sizes)) != 1:
         return BlockVerdict(
@@ -91,6 +110,8 @@ def check_block(
             f"bound {max_abs_mps2:g} m/s^2",
             n,
         )
+    if quality == FOUND_INVALID_ON_RECEIPT:
+        return BlockVerdict(INVALID, quality_detail, n)
     if quality == QUALITY_INVALID:
         return BlockVerdict(INVALID, f"flagged invalid by the source: {quality_detail}", n)
     if quality not in _FLAG_NAMES and quality != QUALITY_OK:

@@ -31,7 +31,7 @@ from scipy import signal
 
 from tstbi_ros.codes import ResponseStatus
 from tstbi_ros.groundmotion.record import QUALITY_OK
-from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput
+from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput, ahead_limit
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.seismic import highpass_sos, trapezoid_continued
@@ -273,6 +273,8 @@ class StreamingEngine:
         sample_rate_hz: float | None = None,
         quality: int = QUALITY_OK,
         quality_detail: str = "",
+        writer_seq: int | None = None,
+        writer: str = "",
     ) -> bool:
         """Offer one block (lateral y, vertical z, m/s^2; the along-line x and the block's
         sample rate are checked when given). False if it was dropped (unknown station,
@@ -292,6 +294,9 @@ class StreamingEngine:
             sample_rate_hz=sample_rate_hz,
             quality=quality,
             quality_detail=quality_detail,
+            writer_seq=writer_seq,
+            writer=writer,
+            ahead_limit=ahead_limit([st.input for st in self.stations], i),
         )
         self.last_offer = offer
         self._release(i, offer.runs)
@@ -310,6 +315,21 @@ class StreamingEngine:
             else:
                 self.ground.push(i, run.first, run.payload[:, 1], run.payload[:, 2])
             self.stations[i].stale = False
+
+    def note_conflict(self, station_id: str, text: str) -> None:
+        """A second writer for the station, found by the receiver (a tag that does not
+        verify): not trusted for the recovery hold."""
+        i = self.station_index.get(station_id)
+        if i is not None:
+            self.stations[i].input.note_conflict(text)
+
+    def station_conflicts(self) -> list[str]:
+        """The stations written by two writers within the recovery hold, and why."""
+        return [
+            f"{st.station_id}: {st.input.conflict}"
+            for st in self.stations
+            if st.input.in_conflict()
+        ]
 
     def station_problems(self) -> list[str]:
         """Why each station is not (yet) trusted: stale, or a problem within the hold."""

@@ -29,6 +29,7 @@ from tstbi_ros.bag.writer import BagWriter
 from tstbi_ros.ros import qos as rqos
 from tstbi_ros.ros.msgtypes import message_class
 from tstbi_ros.ros.params import Param, declare_parameters, non_empty, positive
+from tstbi_ros.ros.writers import endpoint_gid_hex
 
 # Graph-internal topics that `ros2 bag record --all` users rarely want in a regression bag.
 DEFAULT_EXCLUDED = ("/rosout", "/parameter_events")
@@ -70,6 +71,7 @@ class RecorderNode(Node):
             chunk_size_bytes=self.params["chunk_size_bytes"],
         )
         self._recorded: dict[str, object] = {}
+        self._writers: dict[str, dict[str, str]] = {}  # topic -> gid -> who
         self.received = 0
         self.lost: dict[str, int] = {}
         self._discover()
@@ -88,7 +90,26 @@ class RecorderNode(Node):
             return topic in self._wanted
         return topic not in DEFAULT_EXCLUDED
 
+    def _note_writers(self) -> None:
+        """Every writer each recorded topic has had (node and endpoint GID), into the bag's
+        ``custom_data`` as ``tstbi.writers.<topic>``: whoever else wrote /ground_motion or
+        /earthquake_alert during the run is named in the bag (and the run's summary)."""
+        for topic, sub in self._recorded.items():
+            if sub is None:
+                continue
+            seen = self._writers.setdefault(topic, {})
+            for p in self.get_publishers_info_by_topic(topic):
+                if p.node_name == self.get_name():
+                    continue
+                gid = endpoint_gid_hex(p.endpoint_gid)
+                ns = p.node_namespace.rstrip("/")
+                if gid not in seen or "_NODE_NAME_UNKNOWN_" in seen[gid]:  # named later
+                    seen[gid] = f"{ns}/{p.node_name} (gid {gid})"
+            if seen:
+                self.writer.custom_data[f"tstbi.writers.{topic}"] = ", ".join(seen.values())
+
     def _discover(self) -> None:
+        self._note_writers()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded or not self._wants(topic):
                 continue
@@ -128,6 +149,7 @@ class RecorderNode(Node):
                 event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_lost_for(topic)),
             )
             self.get_logger().info(f"subscribed {topic} [{type_name}]")
+        self._note_writers()
 
     def _on_lost_for(self, topic: str):
         def on_lost(info) -> None:
@@ -183,7 +205,18 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         if self.context.ok():
             self.drain()
-        self.writer.close()
+        try:
+            self.writer.close()
+        except OSError as exc:  # the disk is full: what was written stays, without an index
+            print(
+                f"[ERROR] [{self.get_name()}]: bag {self.writer.path} not finished: "
+                f"{exc.strerror}; what it holds: tstbi bag reindex {self.writer.path} (where "
+                "there is space)",
+                file=sys.stderr,
+                flush=True,
+            )
+            super().destroy_node()
+            return
         text = f"bag closed: {self.writer.path} ({self.received} messages)"
         if self.lost:
             text += "; LOST " + ", ".join(f"{t}: {n}" for t, n in sorted(self.lost.items()))

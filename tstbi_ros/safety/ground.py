@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from tstbi_ros.groundmotion.record import QUALITY_OK
-from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput
+from tstbi_ros.groundmotion.station_input import LATE, Offer, StationInput, ahead_limit
 
 
 class StationRecords:
@@ -70,9 +70,12 @@ class StationRecords:
         sample_rate_hz: float | None = None,
         quality: int = QUALITY_OK,
         quality_detail: str = "",
+        writer_seq: int | None = None,
+        writer: str = "",
     ) -> Offer:
         """Offer one block; what became of it (not accepted when the station is unknown, the
-        block malformed, a duplicate or late; an invalid block is accepted as a gap)."""
+        block malformed, a duplicate or late, a jump far ahead of the other stations, or in
+        conflict with another writer's; an invalid block is accepted as a gap)."""
         i = self._index.get(station_id)
         if i is None:
             return Offer(False, LATE, f"unknown station {station_id!r}: dropped", [])
@@ -84,6 +87,9 @@ class StationRecords:
             sample_rate_hz=sample_rate_hz,
             quality=quality,
             quality_detail=quality_detail,
+            writer_seq=writer_seq,
+            writer=writer,
+            ahead_limit=ahead_limit(self._inputs, i),
         )
         self._keep(i, offer.runs)
         return offer
@@ -103,13 +109,29 @@ class StationRecords:
         malformed or missing block within the last ``recovery_hold_s`` of its samples, or
         samples behind the most advanced station's by more than ``max_lag_s`` (on the
         sample clock: whatever arrives, a station that delivers nothing usable is late)."""
-        out = {q.station_id: q.problem for q in self._inputs if not q.trusted()}
+        out = {
+            q.station_id: q.problem
+            for q in self._inputs
+            if not q.trusted() and not q.in_conflict()
+        }
         newest = max(q.next_index for q in self._inputs)
         for q in self._inputs:
             lag = (newest - q.next_index) / self.fs
             if lag > max_lag_s and q.station_id not in out:
                 out[q.station_id] = f"its samples lag the other stations' by {lag:.2f} s"
         return out
+
+    def note_conflict(self, station_id: str, text: str) -> None:
+        """A second writer for ``station_id`` found by the receiver (a tag that does not
+        verify): not trusted for the recovery hold."""
+        i = self._index.get(station_id)
+        if i is not None:
+            self._inputs[i].note_conflict(text)
+
+    def conflicts(self) -> dict[str, str]:
+        """Stations written by two writers within the recovery hold, with the latest
+        conflict (not trusted; :meth:`problems` leaves them to this)."""
+        return {q.station_id: q.conflict for q in self._inputs if q.in_conflict()}
 
     def _append(self, i: int, first_index: int, block: np.ndarray) -> None:
         if not self._xyz[i]:
