@@ -128,7 +128,9 @@ class AdvisoryPolicy:
         return self._advise(t_s, keep_level, at, False)
 
     def acknowledge(self, sequence: int, subsided: bool, why_not: str, operator: str):
-        """(accepted, message, new advisory or None): release a latched STOP."""
+        """(accepted, message, new advisory or None): release a latched STOP. ``why_not`` says
+        why the ground motion has not subsided; it is the whole refusal when it begins with
+        "refused:" (the driver's own reason, not the shaking's)."""
         cur = self.current
         if not cur.latched:
             return False, f"no latched STOP (the advisory in force is {cur.level_name})", None
@@ -139,6 +141,8 @@ class AdvisoryPolicy:
                 None,
             )
         if not subsided:
+            if why_not.startswith("refused: "):
+                return False, why_not.removeprefix("refused: "), None
             return False, f"the ground motion has not subsided: {why_not}", None
         self.current = replace(
             cur,

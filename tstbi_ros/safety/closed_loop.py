@@ -19,7 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from tstbi_ros.control.braking import BrakingParams, TrainControl
+from tstbi_ros.control.braking import (
+    BrakingParams,
+    TrainControl,
+    default_braking,
+    open_loop_braking,
+)
 from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
 from tstbi_ros.groundmotion.scenario import Scenario
 from tstbi_ros.groundmotion.stream import blocks
@@ -83,7 +88,7 @@ def run_closed_loop(
     what-ifs answer at once, so its target never stands in an advisory)."""
     from tstbi_ros.model.engine import StreamingEngine
 
-    braking = braking or BrakingParams()
+    braking = braking or default_braking()
     stations = [(st.station_id, st.chainage_m) for st in scenario.stations]
     fs = scenario.sample_rate_hz
     engine = StreamingEngine(
@@ -264,7 +269,7 @@ def compare_loops(
             # the closed loop runs until its own last axle has left the bridge
             duration_s=duration if open_loop else sc.n_samples / sc.sample_rate_hz,
             start_m=start,
-            braking=BrakingParams(open_loop=open_loop),
+            braking=open_loop_braking() if open_loop else default_braking(),
             irregularity=irr,
             lookahead=None if open_loop else la,
             brake_from_s=brake_from_s,

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from tstbi_ros.codes import ResponseStatus
+from tstbi_ros.control.braking import BrakingParams
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import IndexState, ResponseSample, SafetyMonitor
@@ -46,12 +47,13 @@ TRAIN_PROBLEM_HOLD_S = 2.0  # a TrainState problem is held this long (driver's c
 class LookaheadRequest:
     """A target-speed search the decider asks for: at model time ``t_s``, the leading axle at
     ``chainage_m``, at ``speed_mps``; ``standing_mps`` the look-ahead's target in force (NaN:
-    none yet)."""
+    none yet); ``braking`` the rates the what-ifs follow."""
 
     t_s: float
     chainage_m: float
     speed_mps: float
     standing_mps: float = math.nan
+    braking: BrakingParams | None = None  # the train's, as its TrainStates say; None: packaged
 
 
 class Decider:
@@ -92,6 +94,8 @@ class Decider:
         self.last_lookahead_t = -math.inf  # model time of the last search asked for
         self.lookahead_pga = 0.0  # the recorded peak when the last search was asked for
         self.lookahead_busy = False
+        self.last_conflict_at = -math.inf  # driver's clock: a station with two writers seen
+        self.train_braking: BrakingParams | None = None  # as the train says; None: packaged
         self.policy = AdvisoryPolicy(cfg.indices.hold_s, self._conditions(-math.inf)[0])
 
     # -- inputs -------------------------------------------------------------------------------
@@ -149,12 +153,14 @@ class Decider:
         """An earthquake alert (``alert.received_s`` on the driver's clock)."""
         self.alerts.append((alert.received_s, alert))
 
-    def train_state(self, problem: str, now: float) -> None:
-        """A TrainState, believed ('' ) or not (the problem)."""
+    def train_state(self, problem: str, now: float, braking: BrakingParams | None = None) -> None:
+        """A TrainState, believed ('' ) or not (the problem); ``braking``: the rates it says
+        its train applies (the look-ahead's what-ifs take them)."""
         if problem:
             self.train_problem, self.train_problem_at = problem, now
         else:
             self.last_train_at = now
+            self.train_braking = braking
 
     def lookahead_result(self, target_mps: float, tried: list, started_at: float) -> None:
         """A search has answered (``started_at``: when it began, on the driver's clock)."""
@@ -174,9 +180,33 @@ class Decider:
             self.model_time, [Condition(level, level, "safety_failed", text)]
         )
 
-    def acknowledge(self, sequence: int, operator: str):
-        """Dispatch acknowledges a latched STOP: (accepted, message, new advisory or None)."""
+    def conflict(self, station_id: str, text: str, now: float, noted: bool = False) -> None:
+        """The driver found a second writer for ``station_id`` (a message whose tag does not
+        verify, another writer's block): the station is not trusted for the recovery hold.
+        ``noted``: the records found it themselves (a block that contradicts one kept)."""
+        if not noted:
+            self.records.note_conflict(station_id, text)
+        self.last_conflict_at = now
+
+    def acknowledge(self, sequence: int, operator: str, now: float):
+        """Dispatch acknowledges a latched STOP: (accepted, message, new advisory or None).
+        Refused while a station has two writers, or had within ``conflict_refuses_ack_s``:
+        whose ground motion has subsided is not known."""
         rel = self.cfg.stop_release
+        if self.records.conflicts():
+            self.last_conflict_at = now
+        since = now - self.last_conflict_at
+        cfg_s = self.cfg.fail_safe.conflict_refuses_ack_s
+        if since < cfg_s:
+            which = "; ".join(f"{s}: {w}" for s, w in sorted(self.records.conflicts().items()))
+            return self.policy.acknowledge(
+                sequence,
+                False,
+                "refused: a second writer of ground motion was seen "
+                f"{since:.1f} s ago" + (f" ({which})" if which else "") + "; whether the "
+                f"ground has subsided is not known until {cfg_s:.0f} s without one",
+                operator,
+            )
         subsided, why = self.records.subsided(rel.quiet_window_s, rel.subsided_pga_mps2)
         return self.policy.acknowledge(sequence, subsided, why, operator)
 
@@ -208,7 +238,9 @@ class Decider:
         if periodic:  # a search for grown motion comes on top: it does not shift the period
             self.last_lookahead_t = sample.t_s
         self.lookahead_pga = pga
-        return LookaheadRequest(sample.t_s, sample.chainage_m, sample.speed_mps, self.target_mps)
+        return LookaheadRequest(
+            sample.t_s, sample.chainage_m, sample.speed_mps, self.target_mps, self.train_braking
+        )
 
     def _expire_alerts(self, now: float) -> None:
         life = self.cfg.fail_safe.alert_active_s
@@ -252,6 +284,9 @@ class Decider:
         seen = math.isfinite(self.last_response_at)
         train_seen = math.isfinite(self.last_train_at)
         problems = self.records.problems(fs.ground_motion_timeout_s)
+        conflicts = self.records.conflicts()
+        if conflicts:
+            self.last_conflict_at = now
         return Health(
             limit_set_error=self.limit_error,
             responses_seen=seen,
@@ -270,6 +305,7 @@ class Decider:
             ground_motion_problems=tuple(
                 f"{s}: {why}" for s, why in sorted(problems.items()) if s not in self.gm_ended
             ),
+            ground_motion_conflicts=tuple(f"{s}: {why}" for s, why in sorted(conflicts.items())),
             train_state_seen=train_seen,
             train_state_age_s=now - self.last_train_at if train_seen else math.inf,
         )

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from tstbi_ros.control.braking import BrakingParams, BrakingPlan, default_braking
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.seismic import SupportMotion
@@ -58,9 +59,12 @@ class SpeedLookahead:
         irregularity: TrackIrregularity | None,
         dt_s: float = DEFAULT_DT_S,
         output_every: int | None = None,
+        braking: BrakingParams | None = None,
     ) -> None:
         self.modal, self.consist, self.limits, self.cfg = modal, consist, limits, cfg
         self.irr = irregularity
+        # the braking a REDUCE_SPEED starts, unless a request says the train's own
+        self.braking = braking or default_braking()
         if output_every is None:  # the simulator node's response rate
             output_every = steps_per(RESPONSE_INTERVAL_S, dt_s)
         self.pause: Any = None  # an Event: set while the live simulator is behind (a worker's)
@@ -91,8 +95,10 @@ class SpeedLookahead:
         front_m: float,
         speed_mps: float,
         current_speed_mps: float | None = None,
+        braking: BrakingParams | None = None,
     ) -> WhatIf:
-        """One what-if at candidate ``speed_mps``. On the bridge (the leading axle at most
+        """One what-if at candidate ``speed_mps`` (``braking``: the train's, if it says them;
+        else the packaged rates). On the bridge (the leading axle at most
         ``approach_lead_m`` before it) the train runs at the candidate from ``warmup_s``
         before now for ``horizon_s`` beyond now. Before the bridge the train follows the
         braking it would do from ``current_speed_mps`` (service braking toward the
@@ -105,9 +111,8 @@ class SpeedLookahead:
         wall0 = time.perf_counter()
         cfg = self.cfg
         v_now = speed_mps if current_speed_mps is None else current_speed_mps
-        plan = BrakingPlan(
-            t_now_s, front_m, v_now, speed_mps, cfg.service_brake_mps2, cfg.brake_delay_s
-        )
+        b = braking or self.braking
+        plan = BrakingPlan(t_now_s, front_m, v_now, speed_mps, b.service_mps2, b.delay_s)
         if front_m >= -cfg.approach_lead_m:  # on the bridge: the candidate speed from t0
             k0 = max(0, int(np.floor((t_now_s - cfg.warmup_s) * records.fs)))
             t0 = k0 / records.fs
@@ -185,10 +190,11 @@ class SpeedLookahead:
         front_m: float,
         speed_mps: float,
         standing_mps: float = math.nan,
+        braking: BrakingParams | None = None,
     ) -> tuple[float, list[WhatIf]]:
         """(target speed in m/s, 0 if none is safe; the what-ifs run; ``standing_mps``: the
-        target in force, see :func:`candidate_speeds`). A train before the
-        bridge is tried first at its current speed (unsafe: the safety node asks for
+        target in force, see :func:`candidate_speeds`; ``braking``: the train's). A train
+        before the bridge is tried first at its current speed (unsafe: the safety node asks for
         REDUCE_SPEED at once; on the bridge the indices' own triggers are quicker, and the
         search is not slowed by it); the candidates below it are searched on the premise that a
         speed safe under this forecast is safe below it too: the highest first, then the
@@ -196,14 +202,14 @@ class SpeedLookahead:
         current = None
         if front_m < -self.cfg.approach_lead_m:  # approaching: nothing else would warn
             current = replace(
-                self.run(records, t_now_s, front_m, speed_mps, speed_mps), current=True
+                self.run(records, t_now_s, front_m, speed_mps, speed_mps, braking), current=True
             )
         cands = candidate_speeds(self.cfg, speed_mps, standing_mps)
         runs: dict[int, WhatIf] = {}
 
         def safe(i: int) -> bool:
             if i not in runs:
-                runs[i] = self.run(records, t_now_s, front_m, cands[i], speed_mps)
+                runs[i] = self.run(records, t_now_s, front_m, cands[i], speed_mps, braking)
             return runs[i].safe
 
         target = search(cands, safe, speed_mps, current)
@@ -264,69 +270,6 @@ def search(cands: list[float], safe, speed_mps: float, current: WhatIf | None) -
         else:
             lo = mid + 1
     return cands[hi]
-
-
-@dataclass(frozen=True)
-class BrakingPlan:
-    """The train from (t_now, x_now, v_now): the speed held for ``delay_s``, then braking at
-    ``decel_mps2`` down to ``target_mps``, then held (the train node's REDUCE_SPEED)."""
-
-    t_now: float
-    x_now: float
-    v_now: float
-    target_mps: float
-    decel_mps2: float
-    delay_s: float
-
-    def _phases(self) -> list[tuple[float, float, float]]:
-        """(start time, start speed, acceleration) of each phase."""
-        t1 = self.t_now + self.delay_s
-        dv = max(self.v_now - self.target_mps, 0.0)
-        t2 = t1 + dv / self.decel_mps2
-        return [
-            (self.t_now, self.v_now, 0.0),
-            (t1, self.v_now, -self.decel_mps2),
-            (t2, self.v_now - dv, 0.0),
-        ]
-
-    def position_at(self, t: float) -> float:
-        x = self.x_now
-        ph = self._phases()
-        for k, (ts, vs, a) in enumerate(ph):
-            te = ph[k + 1][0] if k + 1 < len(ph) else math.inf
-            if t <= ts:
-                break
-            d = min(t, te) - ts
-            x += vs * d + 0.5 * a * d * d
-        return x
-
-    def time_at(self, x: float) -> float:
-        """When the leading axle reaches chainage x (inf: never; before now: now)."""
-        if x <= self.x_now:
-            return self.t_now
-        ph = self._phases()
-        for k, (ts, vs, a) in enumerate(ph):
-            te = ph[k + 1][0] if k + 1 < len(ph) else math.inf
-            xs = self.position_at(ts)
-            xe = self.position_at(te) if math.isfinite(te) else math.inf
-            if x > xe:
-                continue
-            if a == 0.0:
-                return ts + (x - xs) / vs if vs > 0 else math.inf
-            disc = vs * vs + 2 * a * (x - xs)
-            return ts + (-vs + math.sqrt(max(disc, 0.0))) / a
-        return math.inf
-
-    def profile(self, t0: float) -> tuple[np.ndarray, np.ndarray]:
-        """The speed as (times, speeds) from ``t0`` (what-if time 0) for :class:`TrainPath`."""
-        pts = [(max(ts - t0, 0.0), vs) for ts, vs, _ in self._phases()]
-        ph = self._phases()
-        v_t0 = ph[0][1]
-        for ts, vs, a in ph:
-            if ts <= t0:
-                v_t0 = vs + a * (t0 - ts)
-        pts = [(0.0, v_t0)] + [(t, v) for t, v in pts if t > 0.0]
-        return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
 
 
 @dataclass(frozen=True)
@@ -422,13 +365,14 @@ class LookaheadProcess:
         front_m: float,
         speed: float,
         standing_mps: float = math.nan,
+        braking: BrakingParams | None = None,
     ):
         if not self.ready:
             msg = self._conn.recv()
             if msg != "ready":
                 raise RuntimeError(f"look-ahead process failed to start: {msg!r}")
             self.ready = True
-        self._conn.send((records, t_now_s, front_m, speed, standing_mps))
+        self._conn.send((records, t_now_s, front_m, speed, standing_mps, braking))
         out = self._conn.recv()
         if isinstance(out, Exception):
             raise out
@@ -470,9 +414,15 @@ def _worker_ready(setup: LookaheadSetup) -> bool:
 
 
 def _worker_run(
-    setup: LookaheadSetup, records, t_now_s: float, front_m: float, v: float, v_now: float
+    setup: LookaheadSetup,
+    records,
+    t_now_s: float,
+    front_m: float,
+    v: float,
+    v_now: float,
+    braking: BrakingParams | None = None,
 ) -> WhatIf:
-    return _worker_lookahead(setup).run(records, t_now_s, front_m, v, v_now)
+    return _worker_lookahead(setup).run(records, t_now_s, front_m, v, v_now, braking)
 
 
 class ParallelLookahead:
@@ -512,13 +462,12 @@ class ParallelLookahead:
             for f in [self.pool.submit(_worker_ready, setup) for _ in range(workers)]:
                 f.result()
 
-    def _submit(self, records, t_now_s, front_m, v, v_now):
+    def _submit(self, records, t_now_s, front_m, v, v_now, braking):
+        args = (self.setup, records, t_now_s, front_m, v, v_now, braking)
         if self.client is not None:
-            return self.client.submit(
-                _worker_run, self.setup, records, t_now_s, front_m, v, v_now, pure=False
-            )
+            return self.client.submit(_worker_run, *args, pure=False)
         assert self.pool is not None
-        return self.pool.submit(_worker_run, self.setup, records, t_now_s, front_m, v, v_now)
+        return self.pool.submit(_worker_run, *args)
 
     def target_speed(
         self,
@@ -527,6 +476,7 @@ class ParallelLookahead:
         front_m: float,
         speed_mps: float,
         standing_mps: float = math.nan,
+        braking: BrakingParams | None = None,
     ) -> tuple[float, list[WhatIf]]:
         """The serial search's answer, its what-ifs run concurrently: each worker is kept busy
         with the what-if the search needs now and then the ones it may need next
@@ -544,7 +494,7 @@ class ParallelLookahead:
         def submit(i: int) -> None:
             if i not in jobs:
                 v = speed_mps if i < 0 else cands[i]
-                jobs[i] = self._submit(data, t_now_s, front_m, v, speed_mps)
+                jobs[i] = self._submit(data, t_now_s, front_m, v, speed_mps, braking)
 
         def fill() -> None:  # the free workers take the next likely what-ifs
             busy = sum(not f.done() for f in jobs.values())

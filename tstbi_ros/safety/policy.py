@@ -61,6 +61,10 @@ class FailSafe:
     unknown_limit_set: int
     ground_motion_invalid: int
     ground_motion_invalid_during_alert: int
+    ground_motion_max_age_s: float
+    ground_motion_conflict: int
+    ground_motion_conflict_during_alert: int
+    conflict_refuses_ack_s: float
     train_state_timeout_s: float
     train_state_silent: int
     train_state_silent_during_alert: int
@@ -83,8 +87,6 @@ class Lookahead:
     period_s: float
     approach_lead_m: float
     max_window_s: float
-    service_brake_mps2: float
-    brake_delay_s: float
     research_growth: float
 
 

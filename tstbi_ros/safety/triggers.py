@@ -34,6 +34,7 @@ class Health:
     train_state_problem: str = ""
     streams_ended: bool = False  # every station has sent its last block
     ground_motion_problems: tuple[str, ...] = ()  # stations whose newest data are not trusted
+    ground_motion_conflicts: tuple[str, ...] = ()  # stations written by two writers lately
     train_state_seen: bool = False
     train_state_age_s: float = math.inf
 
@@ -177,6 +178,15 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
                 "ground_motion_invalid",
                 (fs.ground_motion_invalid, fs.ground_motion_invalid_during_alert),
                 f"ground motion not trusted: {'; '.join(h.ground_motion_problems)}",
+            )
+        )
+    if h.ground_motion_conflicts:
+        out.append(
+            _input_lost(
+                h,
+                "ground_motion_conflict",
+                (fs.ground_motion_conflict, fs.ground_motion_conflict_during_alert),
+                f"ground motion from two writers: {'; '.join(h.ground_motion_conflicts)}",
             )
         )
     # the train node reports on each response: once the simulator has ended with the streams,
