@@ -37,8 +37,16 @@ def load_toml(path: Path | str) -> dict[str, Any]:
             return tomllib.load(f)
     except FileNotFoundError:
         raise DataFileError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise DataFileError(f"{path}: a folder, not a TOML file") from None
+    except UnicodeDecodeError as exc:
+        raise DataFileError(
+            f"{path}: not a text file (byte {exc.start}: not UTF-8), so not TOML"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise DataFileError(f"{path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise DataFileError(f"{path}: cannot read: {exc.strerror}") from None
 
 
 def require(

@@ -152,7 +152,15 @@ def run_scenario(
     reject_unknown(
         tr, {"cars", "speed_kmh", "speed_profile", "start_m", "moving_forces"}, f"{source} [train]"
     )
-    consist = build_consist(tr.get("cars"))
+    cars = tr.get("cars")
+    if cars is not None and not (
+        isinstance(cars, list) and cars and all(isinstance(c, str) for c in cars)
+    ):
+        raise DataFileError(
+            f"{source} [train]: cars = {cars!r} must name at least one car kind "
+            "(leave it out for the default consist)"
+        )
+    consist = build_consist(cars)
     bridge_doc = doc.get("bridge", {})
     reject_unknown(bridge_doc, {"file", "track_file", "approach_length_m"}, f"{source} [bridge]")
     approach = bridge_doc.get("approach_length_m")
@@ -206,8 +214,13 @@ def run_scenario(
         require(sim_doc, "output_every", f"{source} [simulation]", int, positive=True, default=10)
     )
     path = TrainPath(start, times, speeds)
-    duration = float(sim_doc.get("duration_s", 0.0))
-    if duration <= 0:  # until the last axle has left the bridge (constant-speed estimate),
+    duration = float(require(sim_doc, "duration_s", f"{source} [simulation]", default=0.0))
+    if not (math.isfinite(duration) and duration >= 0):
+        raise DataFileError(
+            f"{source} [simulation]: duration_s = {duration} s must be >= 0 "
+            "(0: until the last axle has left the bridge)"
+        )
+    if duration == 0:  # until the last axle has left the bridge (constant-speed estimate),
         # at most until the leading axle nears the end of the modelled approach (beyond it the
         # track is rigid ground: the change of track model jolts the wheels)
         v_min = max(float(np.min(speeds)), 1.0)

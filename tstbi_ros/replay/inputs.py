@@ -35,7 +35,7 @@ def input_messages(
 
     from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
     from tstbi_ros.groundmotion.stream import blocks
-    from tstbi_ros.ros.ground_motion import alert_message, fill_block_message
+    from tstbi_ros.ros.convert import alert_message, fill_block_message
 
     fs = scenario.sample_rate_hz
     silent = silent or {}

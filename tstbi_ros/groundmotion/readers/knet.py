@@ -71,7 +71,21 @@ def read_knet(path: Path | str) -> Component:
     m = _SCALE.match(scale_text)
     if not m:
         raise RecordError(path, f"Scale Factor {scale_text!r} is not 'N(gal)/M'", scale_line)
-    scale = float(m.group(1)) / float(m.group(2))
+    try:
+        numerator, denominator = float(m.group(1)), float(m.group(2))
+    except ValueError:
+        raise RecordError(
+            path, f"Scale Factor {scale_text!r}: N and M must be numbers", scale_line
+        ) from None
+    if not (math.isfinite(numerator) and math.isfinite(denominator) and denominator != 0):
+        raise RecordError(
+            path, f"Scale Factor {scale_text!r}: N(gal)/M needs a finite N and M != 0", scale_line
+        )
+    scale = numerator / denominator
+    if not (math.isfinite(scale) and scale > 0):
+        raise RecordError(
+            path, f"Scale Factor {scale_text!r} = {scale} gal is not > 0", scale_line
+        )
     direction, dir_line = fields["Dir."]
     if direction not in _DIRECTIONS:
         raise RecordError(

@@ -21,6 +21,7 @@ Gaps (several traces of one channel) are kept as QUALITY_GAP samples (NaN), neve
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -81,12 +82,28 @@ def read_seismic_components(
             factor = to_mps2(units)
         except GroundMotionError as exc:
             raise RecordError(path, str(exc)) from None
+    import warnings
+
     import obspy
 
     try:
-        stream = obspy.read(str(path))
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always")
+            stream = obspy.read(str(path))
     except Exception as exc:  # obspy raises many types for unreadable files
         raise RecordError(path, f"not a readable miniSEED/SAC file: {exc}") from None
+    for w in said:
+        # libmseed reads a file cut inside a record up to the cut and warns: part of the
+        # record would pass as the whole (exit 0 with half the samples) - refused, naming it
+        text = str(w.message)
+        if "Unexpected end of file" in text or "truncated" in text.lower():
+            offset = re.search(r"offset (\d+)", text)
+            where = f" (the record at byte {offset.group(1)})" if offset else ""
+            raise RecordError(
+                path,
+                f"cut inside a record{where}: the file ends before its last record does; "
+                f"obspy: {text.strip()}",
+            )
     inv = _read_inventory(Path(inventory)) if inventory is not None else None
     groups = {(tr.stats.network, tr.stats.station, tr.stats.location) for tr in stream}
     if len(groups) != 1:
@@ -187,7 +204,8 @@ def _channel(path, traces, units, factor, inv, inventory, prefilter) -> Componen
     quality = np.full(n, QUALITY_GAP, np.uint8)
     for tr in traces:
         i0 = round((tr.stats.starttime - first.stats.starttime) / dt)
-        data = np.asarray(tr.data, dtype=np.float64) * factor
+        with np.errstate(invalid="ignore", over="ignore"):  # refused below, naming the index
+            data = np.asarray(tr.data, dtype=np.float64) * factor
         samples[i0 : i0 + data.size] = data
         quality[i0 : i0 + data.size] = 0
     if not np.all(np.isfinite(samples[quality == Quality.OK])):
