@@ -7,11 +7,16 @@
 - on a STOP, acknowledges it with its sequence number through ``/safety/acknowledge_stop``
   once the operator has cleared the line (here: ``--ack-after`` seconds after the STOP, retried
   every second while the node refuses, e.g. while the ground still moves);
+- with ``--keys DIR`` (the run's key folder, or one holding this operator's key and the
+  train's safety key): verifies each advisory's tag (one that does not verify is reported,
+  ``unauthenticated``, and must be taken as STOP) and signs its acknowledgements with
+  ``operator-NAME.key``;
 - prints one JSON object per event on standard output.
 
 Run beside a running pipeline (same ROS_DOMAIN_ID)::
 
-    python examples/dispatch_client.py --ack-after 5 --timeout 60
+    python examples/dispatch_client.py --ack-after 5 --timeout 60 \
+        --keys out/demo/keys --operator dispatch
 
 Discovery stays on this machine unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise.
 """
@@ -56,8 +61,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--exit-after-release", action="store_true", help="exit once a STOP was released"
     )
+    ap.add_argument("--keys", default="", help="key folder: verify advisories, sign acks")
+    ap.add_argument("--train", default="T1", help="the train whose advisories are verified")
     args = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from tstbi_ros.ros.auth import MessageAuth
+
+    auth = MessageAuth(args.keys)
+    operator_key = f"operator:{args.operator}"
+    if auth.enabled and not auth.can_sign(operator_key):
+        print(f"error: {args.keys} has no key {operator_key!r}", file=sys.stderr)
+        return 2
 
     import rclpy
     from rclpy.duration import Duration
@@ -86,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     state = {"stop": None, "stop_seen_at": math.nan, "next_ack": math.nan, "released": False}
 
     def on_advisory(a) -> None:
+        bad = auth.problem(a, expected=f"safety:{args.train}", channel=args.topic)
+        if bad:  # not the safety node's: what it says is not known, so it is a STOP
+            emit("unauthenticated", problem=bad, **advisory_fields(a))
+            return
         emit("advisory", **advisory_fields(a))
         if int(a.level) == SpeedAdvisory.STOP and a.latched:
             if state["stop"] != int(a.sequence):
@@ -127,9 +145,9 @@ def main(argv: list[str] | None = None) -> int:
             rclpy.spin_once(node, timeout_sec=0.05)
             if state["stop"] is not None and time.monotonic() >= state["next_ack"]:
                 sequence = state["stop"]
-                reply = call(
-                    ack, AcknowledgeStop.Request(operator_id=args.operator, sequence=sequence)
-                )
+                request = AcknowledgeStop.Request(operator_id=args.operator, sequence=sequence)
+                auth.sign(request, operator_key)  # (unauthenticated: left unsigned)
+                reply = call(ack, request)
                 if reply is None:
                     emit("ack_timeout", sequence=sequence)
                     state["next_ack"] = time.monotonic() + 1.0

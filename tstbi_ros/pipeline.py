@@ -27,6 +27,18 @@ EXIT_DATA = 3  # as the CLI's: bad input data
 LEVELS = tuple(level.name for level in AdvisoryLevel)
 
 
+def recorded_writers(bag: Path) -> dict[str, list[str]]:
+    """Topic -> every writer the recorder saw on it (node and endpoint GID)."""
+    from tstbi_ros.bag.metadata import read_metadata
+
+    prefix = "tstbi.writers."
+    return {
+        k.removeprefix(prefix): v.split(", ")
+        for k, v in sorted(read_metadata(bag).custom_data.items())
+        if k.startswith(prefix)
+    }
+
+
 def pipeline_config(
     out: Path,
     scenario: Path,
@@ -36,8 +48,12 @@ def pipeline_config(
     safety_params: dict | None = None,
     start_m: float = START_M,
     approach_length_m: float | None = None,
+    keys_dir: Path | None = None,
 ) -> LaunchConfig:
-    common = {"scenario": str(scenario)}
+    """The nodes of one run; with ``keys_dir`` every node signs what it publishes and
+    verifies what it takes (the recorder records the tags as they are)."""
+    auth = {"keys_dir": str(keys_dir)} if keys_dir else {}
+    common = {"scenario": str(scenario), **auth}
     model = {"start_m": start_m, "approach_length_m": approach_length_m or 0.0}
     return LaunchConfig(
         source=Path("<pipeline>"),
@@ -53,7 +69,12 @@ def pipeline_config(
             NodeSpec(
                 "train",
                 "train",
-                parameters={"start_m": start_m, "speed_kmh": speed_kmh, "open_loop": open_loop},
+                parameters={
+                    "start_m": start_m,
+                    "speed_kmh": speed_kmh,
+                    "open_loop": open_loop,
+                    **auth,
+                },
             ),
             NodeSpec(
                 "simulator",
@@ -83,6 +104,17 @@ def pipeline_config(
     )
 
 
+def make_run_keys(folder: Path, stations: list[str]) -> Path:
+    """A fresh key folder for one run: a key per station, the train's safety node (T1) and
+    the operator ``dispatch`` (an earlier run's keys are removed first)."""
+    from tstbi_ros.security.keys import create_keys
+
+    if folder.exists():
+        shutil.rmtree(folder)
+    create_keys(folder, stations=stations, trains=["T1"], operators=["dispatch"])
+    return folder
+
+
 def attach_run(bag: Path, config: LaunchConfig, scenario: Path, made_by: str) -> None:
     """Write the run into the bag (``custom_data`` ``tstbi.run``: the station layout and the
     simulator, safety and train parameters), so that ``tstbi replay BAG --bless`` can turn
@@ -94,8 +126,11 @@ def attach_run(bag: Path, config: LaunchConfig, scenario: Path, made_by: str) ->
     params = {}
     for spec in config.nodes:
         if spec.kind in NODES:
+            # (the run's keys are its own: a replay runs unauthenticated, on the sample clock)
             params[spec.kind] = {
-                k: v for k, v in spec.parameters.items() if k not in ("scenario", "exit_at_end")
+                k: v
+                for k, v in spec.parameters.items()
+                if k not in ("scenario", "exit_at_end", "keys_dir")
             }
     run = RunSpec(layout_toml(load_layout(scenario)), params, made_by=made_by)
     meta = read_metadata(bag)
@@ -140,6 +175,10 @@ def peak_indices(bag: Path) -> dict:
         responses = [c for c in reader.connections if c.topic == "/train_response"]
         for conn, _, raw in reader.messages(connections=responses) if responses else ():
             speed = float(reader.deserialize(raw, conn.msgtype).speed_mps)
+        states = [c for c in reader.connections if c.topic == "/train_state"]
+        state = None
+        for conn, _, raw in reader.messages(connections=states) if states else ():
+            state = reader.deserialize(raw, conn.msgtype)
     peaks = {}
     if last is not None:
         for ix in last.indices:
@@ -148,6 +187,14 @@ def peak_indices(bag: Path) -> dict:
         "peaks": peaks,
         "final_speed_kmh": speed * 3.6,
         "model_time_s": getattr(last, "model_time_s", math.nan),
+        # what the train did last (after a dead safety node: its own emergency braking)
+        "train_state_last": None
+        if state is None
+        else {
+            "speed_kmh": float(state.speed_mps) * 3.6,
+            "accel_mps2": float(state.accel_mps2),
+            "chainage_m": float(state.chainage_m),
+        },
     }
 
 
@@ -191,6 +238,12 @@ def run_pipeline(
     )
     input_peaks = loaded.input_peaks()
     print(f"[pipeline] {format_input_peaks(input_peaks)}")
+    keys = make_run_keys(out / "keys", [s.station_id for s in loaded.stations])
+    print(
+        f"[pipeline] authenticated: a fresh key folder {keys} (every node signs what it "
+        f"publishes and verifies what it takes; dispatch acknowledges with "
+        f"{keys / 'operator-dispatch.key'})"
+    )
     if crossing.approach_length_m:  # every node needs this basis: built once, before them
         print(f"[pipeline] modal basis with {crossing.approach_length_m:.0f} m of approach")
         default_modal(None, None, crossing.approach_length_m)
@@ -203,6 +256,7 @@ def run_pipeline(
         safety_params,
         crossing.start_m,
         crossing.approach_length_m,
+        keys,
     )
     launcher = Launcher(config)
     code = launcher.run()
@@ -211,10 +265,20 @@ def run_pipeline(
     if not bag.exists():
         print("[pipeline] no bag was written")
         return code or 1
-    if (bag / "metadata.yaml").is_file():
-        attach_run(bag, config, scenario, f"tstbi pipeline ({scenario_name}: {what})")
-    timeline = advisory_timeline(bag)
-    summary = peak_indices(bag)
+    try:
+        if (bag / "metadata.yaml").is_file():
+            attach_run(bag, config, scenario, f"tstbi pipeline ({scenario_name}: {what})")
+        timeline = advisory_timeline(bag)
+        summary = peak_indices(bag)
+        summary["writers"] = recorded_writers(bag)
+    except Exception as exc:  # a bag a dead recorder left (on a full disk: no metadata)
+        print(
+            f"[pipeline] the bag {bag} cannot be read here ({type(exc).__name__}: {exc}); "
+            f"what it holds: tstbi bag reindex {bag} (where there is space)"
+        )
+        timeline = []
+        summary = {"peaks": {}, "final_speed_kmh": math.nan, "model_time_s": math.nan}
+        code = code or 1
     summary.update(
         {
             "record": what,
@@ -229,7 +293,11 @@ def run_pipeline(
             "failure": failure,
         }
     )
-    (out / "summary.json").write_text(jsonout.dumps(summary))
+    text = jsonout.dumps(summary)
+    try:
+        (out / "summary.json").write_text(text)
+    except OSError as exc:  # e.g. the disk the recorder filled
+        print(f"[pipeline] summary.json not written ({exc.strerror}); the summary:\n{text}")
     print("[pipeline] advisory timeline (model time of the decision):")
     for a in timeline:
         tgt = "" if math.isnan(a["target_speed_kmh"]) else f" -> {a['target_speed_kmh']:.0f} km/h"
@@ -244,6 +312,9 @@ def run_pipeline(
             f"{100 * p['peak'] / p['limit']:.0f} %)"
         )
     print(f"[pipeline] speed at the end: {summary['final_speed_kmh']:.1f} km/h")
+    for topic, who in summary.get("writers", {}).items():
+        if topic in ("/ground_motion", "/earthquake_alert") and len(who) > 1:
+            print(f"[pipeline] WARNING: {topic} had {len(who)} writers: {', '.join(who)}")
     try:
         from tstbi_ros.report import write_report
 
@@ -253,9 +324,11 @@ def run_pipeline(
         print(f"[pipeline] no report: {type(exc).__name__}: {exc}")
     if failure:
         last = timeline[-1] if timeline else None
+        why = f": {failure['why']}" if failure.get("why") else ""
         print(
-            f"[pipeline] RUN FAILED: node {failure['node']} ({failure['kind']}) "
-            f"{failure['how']} {failure['at_s']:.2f} s after the start; the last advisory "
+            f"[pipeline] RUN FAILED: {failure['node']}{why} (node {failure['node']}, "
+            f"{failure['kind']}, {failure['how']} {failure['at_s']:.2f} s after the start); "
+            "the last advisory "
             + (f"recorded: {last['level']} - {last['reason']}" if last else "none recorded")
         )
     elif code:

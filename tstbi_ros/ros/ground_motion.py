@@ -13,6 +13,7 @@ a SeedLink server and cut into the same blocks as they arrive
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -28,6 +29,8 @@ from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
 from tstbi_ros.groundmotion.live import LiveAssembler, build_live_source, is_live
 from tstbi_ros.groundmotion.scenario import load_scenario
 from tstbi_ros.groundmotion.stream import blocks, due_time_s
+from tstbi_ros.ros.auth import MessageAuth
+from tstbi_ros.ros.convert import alert_message, fill_block_message
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.params import Param, declare_parameters, non_negative, positive
 from tstbi_ros.ros.worker import StreamWorker, wait_for_subscribers
@@ -57,6 +60,12 @@ PARAMS = [
     ),
     Param("report", "", "write a JSON pacing report here at the end"),
     Param(
+        "keys_dir",
+        "",
+        "key folder: sign each station's blocks and alerts with its station key; empty: "
+        "unauthenticated (said)",
+    ),
+    Param(
         "ack_batch",
         20,
         "fast mode: blocks between acknowledgement waits",
@@ -73,43 +82,6 @@ ALERT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-
-
-def _stamp(msg_time, t_s: float) -> None:
-    sec = int(np.floor(t_s))
-    msg_time.sec = sec
-    msg_time.nanosec = min(round((t_s - sec) * 1e9), 999_999_999)
-
-
-def fill_block_message(msg: GroundMotion, block, epoch_s: float, sample_rate_hz: float) -> None:
-    """``msg`` carries ``block`` (``groundmotion.stream.Block``) of a stream whose sample 0 is
-    at ``epoch_s`` on the record clock (the header stamp is the caller's)."""
-    msg.header.frame_id = "line"
-    msg.sample_rate_hz = sample_rate_hz
-    msg.station_id = block.station_id
-    msg.chainage_m = float(block.chainage_m)
-    msg.first_sample_index = block.first_sample_index
-    _stamp(msg.first_sample_time, epoch_s + block.first_sample_index / sample_rate_hz)
-    msg.accel_x = block.x
-    msg.accel_y = block.y
-    msg.accel_z = block.z
-    msg.quality = block.quality
-    msg.quality_detail = block.quality_detail
-    msg.end_of_stream = block.end_of_stream
-
-
-def alert_message(block, alert, epoch_s: float, sample_rate_hz: float) -> EarthquakeAlert:
-    """The EarthquakeAlert for ``alert`` (``groundmotion.alerts.Alert``) fired in ``block``
-    (the header stamp is the caller's)."""
-    msg = EarthquakeAlert()
-    msg.header.frame_id = "line"
-    msg.station_id = block.station_id
-    msg.chainage_m = block.chainage_m
-    msg.trigger = alert.trigger
-    msg.pga_mps2 = float(alert.pga_mps2)
-    msg.jma_intensity = float(alert.jma_intensity)
-    _stamp(msg.trigger_time, epoch_s + alert.sample_index / sample_rate_hz)
-    return msg
 
 
 class GroundMotionNode(StreamWorker, Node):
@@ -150,6 +122,15 @@ class GroundMotionNode(StreamWorker, Node):
                 self.scenario.block_samples,
             )
         self.station_ids = [sid for sid, _ in sites]
+        self.auth = MessageAuth(self.params["keys_dir"])
+        missing = [s for s in self.station_ids if not self.auth.can_sign(f"station:{s}")]
+        if self.auth.enabled and missing:
+            raise ValueError(
+                f"{self.params['keys_dir']}: no key for station {', '.join(missing)} "
+                "(tstbi keys create --stations ...)"
+            )
+        log = self.get_logger()
+        (log.info if self.auth.enabled else log.warning)(self.auth.describe())
         self.feed = None
         self.feed_latency_s: list[float] = []
         self.feed_problems = 0
@@ -220,6 +201,7 @@ class GroundMotionNode(StreamWorker, Node):
         for alert in alerts:
             msg = alert_message(block, alert, epoch, self.fs)
             msg.header.stamp = self.get_clock().now().to_msg()
+            self.auth.sign(msg, f"station:{block.station_id}")
             self.alert_pub.publish(msg)
             self.alerts_sent += 1
             self.get_logger().warning(
@@ -231,6 +213,7 @@ class GroundMotionNode(StreamWorker, Node):
     def _publish_block(self, msg: GroundMotion, block, epoch: float) -> None:
         fill_block_message(msg, block, epoch, self.fs)
         msg.header.stamp = self.get_clock().now().to_msg()
+        self.auth.sign(msg, f"station:{block.station_id}")
         self.pub.publish(msg)
         self.published += 1
         if self.params["alerts"] and block.x.size:
@@ -361,5 +344,13 @@ class GroundMotionNode(StreamWorker, Node):
             self.feed.stop()
         self.stop_stream()
         if self.params["report"]:
-            Path(self.params["report"]).write_text(jsonout.dumps(self.report()))
+            try:
+                Path(self.params["report"]).write_text(jsonout.dumps(self.report()))
+            except OSError as exc:  # e.g. the disk the recorder filled
+                print(
+                    f"[ERROR] [{self.get_name()}]: report {self.params['report']} not written: "
+                    f"{exc.strerror}",
+                    file=sys.stderr,
+                    flush=True,
+                )
         super().destroy_node()

@@ -5,6 +5,8 @@
 discovery_range = "LOCALHOST"   # default; "SUBNET" only for a real multi-host deployment
 domain_id = 17                  # optional, 0..101
 stop_timeout_s = 5.0            # SIGINT, then SIGTERM, then SIGKILL after this long
+keys_dir = "keys"               # optional (tstbi keys create): given to every node that
+                                # signs or verifies (relative: to this file's folder)
 
 [[node]]
 name = "recorder"               # ROS node name, unique
@@ -21,7 +23,8 @@ from __future__ import annotations
 
 import re
 import tomllib
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +53,21 @@ class LaunchConfig:
     discovery_range: str = "LOCALHOST"
     domain_id: int | None = None
     stop_timeout_s: float = 5.0
+    keys_dir: str = ""
+
+
+def with_keys_dir(config: LaunchConfig, declares_keys: Callable[[str], bool]) -> LaunchConfig:
+    """The launch with its ``keys_dir`` given to every node whose kind declares the
+    parameter (``declares_keys(kind)``) and does not set its own."""
+    if not config.keys_dir:
+        return config
+    nodes = tuple(
+        replace(n, parameters={"keys_dir": config.keys_dir, **n.parameters})
+        if declares_keys(n.kind) and "keys_dir" not in n.parameters
+        else n
+        for n in config.nodes
+    )
+    return replace(config, nodes=nodes)
 
 
 def _check_keys(path: Path, where: str, table: dict, allowed: dict[str, type | tuple]) -> None:
@@ -96,6 +114,7 @@ def parse_launch_config(doc: dict, path: Path, known_kinds: set[str]) -> LaunchC
             "discovery_range": str,
             "domain_id": int,
             "stop_timeout_s": (int, float),
+            "keys_dir": str,
         },
     )
     discovery = launch.get("discovery_range", "LOCALHOST").upper()
@@ -110,6 +129,15 @@ def parse_launch_config(doc: dict, path: Path, known_kinds: set[str]) -> LaunchC
     stop_timeout = float(launch.get("stop_timeout_s", 5.0))
     if stop_timeout <= 0:
         raise LaunchConfigError(f"{path}: [launch]: stop_timeout_s {stop_timeout} must be > 0")
+    keys_dir = launch.get("keys_dir", "")
+    if keys_dir:
+        folder = Path(keys_dir) if Path(keys_dir).is_absolute() else path.parent / keys_dir
+        if not folder.is_dir():
+            raise LaunchConfigError(
+                f"{path}: [launch]: keys_dir {keys_dir!r}: no such folder ({folder}; make one "
+                "with tstbi keys create)"
+            )
+        keys_dir = str(folder)
     nodes = []
     for i, entry in enumerate(doc.get("node", [])):
         where = f"[[node]] #{i + 1}"
@@ -151,7 +179,7 @@ def parse_launch_config(doc: dict, path: Path, known_kinds: set[str]) -> LaunchC
     duplicate = {n for n in names if names.count(n) > 1}
     if duplicate:
         raise LaunchConfigError(f"{path}: node names are not unique: {', '.join(duplicate)}")
-    return LaunchConfig(path, tuple(nodes), discovery, domain, stop_timeout)
+    return LaunchConfig(path, tuple(nodes), discovery, domain, stop_timeout, keys_dir)
 
 
 def load_launch_config(path: Path | str, known_kinds: set[str]) -> LaunchConfig:

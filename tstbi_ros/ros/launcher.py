@@ -7,10 +7,13 @@ A node that fails (non-zero exit, killed) ends the launch and the launcher exits
 after the fail-safe path has run: the safety node and the recorders stay up until the safety
 node has published its advisory for the loss (its next ``ADVISORY`` line, at most
 ``FAILSAFE_WAIT_S``) and the recorders have had ``RECORD_GRACE_S`` to store it; then the rest
-is stopped, within 3 s of the death. A dead recorder's bag is reindexed. ``failure`` says
-which node, how and when. A node that finishes cleanly ends the launch only if it is
-``required``; when every node has finished cleanly the launcher exits 0. Children get SIGTERM
-if the launcher itself dies.
+is stopped. When the safety node itself dies, the train nodes and the recorders stay up
+until each train node has taken the loss of its advisory writer as STOP (its liveliness, a
+1 s lease: at most ``TRAIN_STOP_WAIT_S``) and the recorders have held ``BRAKING_RECORD_S``
+of its braking TrainStates. A dead recorder's bag is reindexed. ``failure`` says which node,
+how and when (and why, where its output said: "no space left on device"). A node that
+finishes cleanly ends the launch only if it is ``required``; when every node has finished
+cleanly the launcher exits 0. Children get SIGTERM if the launcher itself dies.
 """
 
 from __future__ import annotations
@@ -32,6 +35,10 @@ EXIT_OK = 0
 EXIT_NODE_FAILED = 1
 FAILSAFE_WAIT_S = 1.2  # the safety node's silence rules fire after 0.5 s (+ its 50 ms watchdog)
 RECORD_GRACE_S = 0.3  # for the recorders to receive and store that advisory
+TRAIN_STOP_WAIT_S = 3.0  # the advisory writer's lease (1 s) and the train's own check
+BRAKING_RECORD_S = 1.5  # the brake delay (0.5 s) and a second of braking, recorded
+TRAIN_STOP_LINE = "advisory publisher is lost"  # the train node's words for it
+NO_SPACE = "No space left on device"
 
 
 def ros_arguments(spec: NodeSpec) -> list[str]:
@@ -111,6 +118,8 @@ class Launcher:
         self.stop_times: dict[str, float] = {}  # node -> seconds from its stop signal to exit
         self._t0 = time.monotonic()
         self._advisory_at = -1.0  # monotonic time of the safety node's latest ADVISORY line
+        self._train_stop_at = -1.0  # monotonic time a train node took its safety node's loss
+        self._no_space: set[str] = set()  # nodes whose output said ENOSPC
 
     def _print(self, text: str) -> None:
         with self._lock:
@@ -121,6 +130,10 @@ class Launcher:
         for line in iter(stream.readline, ""):
             if kind == "safety" and "ADVISORY #" in line:
                 self._advisory_at = time.monotonic()
+            if kind == "train" and TRAIN_STOP_LINE in line:
+                self._train_stop_at = time.monotonic()
+            if NO_SPACE in line:
+                self._no_space.add(name)
             self._print(f"[{name}] {line.rstrip()}")
         stream.close()
 
@@ -185,9 +198,36 @@ class Launcher:
             if not running:
                 break
 
+    def _train_stop_wait(self, dead: _Child) -> None:
+        """The safety node is dead: keep the trains and recorders up until the train nodes
+        have taken it as STOP, and their braking is recorded."""
+        died = time.monotonic()
+        trains = [c for c in self.children if c.spec.kind == "train" and c is not dead]
+        if not trains or any(c.process.poll() is not None for c in trains):
+            return
+        deadline = died + TRAIN_STOP_WAIT_S
+        while time.monotonic() < deadline and self._train_stop_at < died:
+            time.sleep(0.01)
+        if self._train_stop_at >= died:
+            self._print(
+                f"[launch] the train took the loss of {dead.spec.name} as STOP "
+                f"{self._train_stop_at - died:.2f} s after it; recording its braking for "
+                f"{BRAKING_RECORD_S:g} s"
+            )
+        else:
+            self._print(
+                f"[launch] no STOP from the train within {TRAIN_STOP_WAIT_S:g} s of the loss "
+                f"of {dead.spec.name}; recording {BRAKING_RECORD_S:g} s more"
+            )
+        time.sleep(BRAKING_RECORD_S)
+
     def _fail_safe_wait(self, dead: _Child) -> None:
         """Keep the safety node and the recorders up until the safety node has said what the
-        loss of ``dead`` means (its next advisory), and the recorders have stored it."""
+        loss of ``dead`` means (its next advisory), and the recorders have stored it; for
+        the safety node's own loss, the trains' STOP (:meth:`_train_stop_wait`)."""
+        if dead.spec.kind == "safety":
+            self._train_stop_wait(dead)
+            return
         died = time.monotonic()
         safety = [c for c in self.children if c.spec.kind == "safety" and c is not dead]
         if not safety or any(c.process.poll() is not None for c in safety):
@@ -254,6 +294,8 @@ class Launcher:
                     "how": _describe(ended.process.returncode),
                     "at_s": round(when, 3),
                 }
+                if ended.spec.name in self._no_space:
+                    self.failure["why"] = "no space left on device"
                 self._print(
                     f"[launch] node {ended.spec.name} {_describe(ended.process.returncode)} "
                     f"at {when:.2f} s after the start"

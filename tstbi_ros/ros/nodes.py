@@ -173,7 +173,14 @@ def run_node(kind: str, argv: list[str]) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from tstbi_ros.ros.params import ParameterError
+    from tstbi_ros.ros.shm import remove_half_created_ports
 
+    for name in remove_half_created_ports():  # one would hang this node's start for ever
+        print(
+            f"[WARN] [{kind}]: removed /dev/shm/{name} (a port its creator never initialised)",
+            file=sys.stderr,
+            flush=True,
+        )
     rclpy.init(args=[f"tstbi-{kind}", *argv], signal_handler_options=SignalHandlerOptions.NO)
     install_stop_handlers()
     node = None

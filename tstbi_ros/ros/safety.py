@@ -37,7 +37,6 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import (
     EarthquakeAlert,
     GroundMotion,
-    SafetyIndex,
     SafetyIndices,
     SpeedAdvisory,
     TrainResponse,
@@ -45,17 +44,30 @@ from tstbi_msgs.msg import (
 )
 from tstbi_msgs.srv import AcknowledgeStop, GetAdvisory
 
-from tstbi_ros.control.train_state import train_state_problem
+from tstbi_ros.control.braking import BrakingParams, default_braking
+from tstbi_ros.control.train_state import TrainStateCheck
 from tstbi_ros.datafiles import DataFileError
-from tstbi_ros.groundmotion.blockcheck import is_end_marker
+from tstbi_ros.groundmotion.blockcheck import FOUND_INVALID_ON_RECEIPT, is_end_marker
+from tstbi_ros.groundmotion.blocktime import BlockClock
+from tstbi_ros.groundmotion.station_input import CONFLICT
 from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.model.vehicle import max_train_speed_mps
+from tstbi_ros.ros.auth import MessageAuth
+from tstbi_ros.ros.convert import (
+    advisory_message,
+    braking_of,
+    indices_message,
+    not_served_advisory,
+    seconds,
+)
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
-from tstbi_ros.ros.faults import InputFaults, guarded
+from tstbi_ros.ros.faults import InputFaults, RateLimitedLog, guarded
 from tstbi_ros.ros.ground_motion import ALERT_QOS
-from tstbi_ros.ros.lockstep import Progress
+from tstbi_ros.ros.lockstep import Progress, between_nodes
 from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters
 from tstbi_ros.ros.qos import ADVISORY_QOS, LOCKSTEP_ADVISORY_QOS
+from tstbi_ros.ros.writers import describe_writers
+from tstbi_ros.ros.writers import writer_seq as _writer_seq
 from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider, LookaheadRequest
@@ -126,13 +138,18 @@ PARAMS = [
     Param("indices_topic", "/safety_indices", "SafetyIndices topic"),
     *STATION_INPUT,
     Param("lockstep", False, "lockstep replay: sample clock, no watchdog, progress reported"),
+    Param(
+        "keys_dir",
+        "",
+        "key folder (tstbi keys create): verify GroundMotion, EarthquakeAlert and "
+        "AcknowledgeStop, sign SpeedAdvisory; empty: unauthenticated (said)",
+    ),
 ]
 
 DEEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE
 )
 LATCHED = ADVISORY_QOS
-POSITION_TOLERANCE_M = 5.0  # a TrainState further than this from its own kinematics jumped
 
 
 class SafetyNode(Node):
@@ -173,8 +190,19 @@ class SafetyNode(Node):
             recovery_hold_s=p["recovery_hold_s"],
         )
         self.station_index = {s.station_id: i for i, s in enumerate(scenario.stations)}
-        self.epoch_s: dict[str, float] = {}  # record clock of each station's sample 0
+        # the station epochs (record clock of sample 0) and the blocks' time checks
+        self.block_clock = BlockClock(
+            scenario.sample_rate_hz, self.cfg.fail_safe.ground_motion_max_age_s
+        )
+        self.auth = MessageAuth(p["keys_dir"])
+        self.advisory_key = f"safety:{p['train_id']}"
+        if self.auth.enabled and not self.auth.can_sign(self.advisory_key):
+            raise ValueError(f"{p['keys_dir']}: no key {self.advisory_key!r} to sign advisories")
+        log = self.get_logger()
+        (log.info if self.auth.enabled else log.warning)(self.auth.describe())
+        self.gm_writers = ""  # the writers of /ground_motion when a conflict was last seen
         self.faults = InputFaults(self.get_logger())
+        self.alert_log = RateLimitedLog(self.get_logger())  # an alert storm: a line a second
         self.max_speed_mps = max_train_speed_mps()
         self.n_stations = len(scenario.stations)
         self.consist = build_consist(p["cars"] or None)
@@ -227,12 +255,18 @@ class SafetyNode(Node):
             lookahead_available=self.lookahead is not None,
             instant=instant,
         )
-        self.last_train: TrainState | None = None
+        self.train_check = TrainStateCheck(
+            p["train_id"],
+            max_speed_mps=self.max_speed_mps,
+            max_age_s=self.cfg.fail_safe.response_timeout_s,
+        )
+        self._train_braking: BrakingParams | None = default_braking()  # what was last said
+        ls = self.lockstep
         inputs = (
-            (TrainResponse, p["response_topic"], self._on_response, DEEP),
+            (TrainResponse, p["response_topic"], self._on_response, between_nodes(DEEP, ls)),
             (GroundMotion, p["ground_motion_topic"], self._on_ground, DEEP),
             (EarthquakeAlert, p["alert_topic"], self._on_alert, ALERT_QOS),
-            (TrainState, p["train_state_topic"], self._on_train, 100),
+            (TrainState, p["train_state_topic"], self._on_train, between_nodes(100, ls)),
         )
         self.progress = Progress(
             self,
@@ -249,7 +283,7 @@ class SafetyNode(Node):
             )
         )
         self.idx_pub = self.progress.publisher(
-            self.create_publisher(SafetyIndices, p["indices_topic"], DEEP)
+            self.create_publisher(SafetyIndices, p["indices_topic"], between_nodes(DEEP, ls))
         )
         for cls, topic, callback, qos in inputs:
             self.progress.subscription(cls, topic, guarded(self, topic, callback), qos)
@@ -299,13 +333,26 @@ class SafetyNode(Node):
                 "lookahead_last_answer_s": f"{self.lookahead_last[0]:.3f}",
                 "lookahead_last_target_kmh": self.lookahead_last[1] * 3.6,
                 "instant_table": self.instant_line,
+                "authentication": self.auth.describe(),
             }
+            conflicts = self.records.conflicts()
             if self.limit_error:
                 return ERROR, f"no limit set: {self.limit_error}", values
+            if conflicts:
+                values["ground_motion_writers"] = self.gm_writers
+                return (
+                    ERROR,
+                    "ground motion from two writers: "
+                    + "; ".join(f"{k}: {v}" for k, v in sorted(conflicts.items()))
+                    + f" (writers of {self.params['ground_motion_topic']}: {self.gm_writers})",
+                    values,
+                )
             if d.response_problem:
                 return WARN, f"TrainResponse not trusted: {d.response_problem}", values
             if self.faults.counts:
                 return WARN, f"bad messages: {self.faults.summary()}", values
+            if not self.auth.enabled:
+                return WARN, f"advising {adv.level_name}; {self.auth.describe()}", values
             return OK, f"advising {adv.level_name}", values
 
     # -- inputs -------------------------------------------------------------------------------
@@ -387,12 +434,27 @@ class SafetyNode(Node):
         elif lag < 0.005:
             pause.clear()
 
-    def _on_ground(self, msg: GroundMotion) -> None:
+    def _on_ground(self, msg: GroundMotion, info) -> None:
         with self.lock:
             sid = msg.station_id
-            if is_end_marker(msg):
-                self.decider.ground(sid, False, True, self._now())
+            topic = self.params["ground_motion_topic"]
+            now = self._now()
+            bad_tag = self.auth.problem(msg, expected=f"station:{sid}", channel=topic)
+            if bad_tag:  # a writer without the station's key: another writer (fail safe)
+                self._conflict(topic, sid, f"a block whose tag does not verify: {bad_tag}", now)
                 return
+            if is_end_marker(msg):
+                self.decider.ground(sid, False, True, now)
+                return
+            quality, detail = int(msg.quality), msg.quality_detail
+            when = self.block_clock.problem(
+                sid,
+                int(msg.first_sample_index),
+                seconds(msg.first_sample_time),
+                None if self.lockstep else self._stamp_age_s(msg.header.stamp),
+            )
+            if when:  # not used: the gap rule, the station not trusted for the hold
+                quality, detail = FOUND_INVALID_ON_RECEIPT, when
             offer = self.records.add(
                 sid,
                 int(msg.first_sample_index),
@@ -400,23 +462,42 @@ class SafetyNode(Node):
                 msg.accel_y,
                 msg.accel_z,
                 sample_rate_hz=float(msg.sample_rate_hz),
-                quality=int(msg.quality),
-                quality_detail=msg.quality_detail,
+                quality=quality,
+                quality_detail=detail,
+                writer_seq=_writer_seq(info),
             )
-            if offer.bad:
-                self.faults.report(self.params["ground_motion_topic"], sid or "?", offer.problem)
-            if offer.accepted and sid not in self.epoch_s:
-                t0 = msg.first_sample_time.sec + 1e-9 * msg.first_sample_time.nanosec
-                self.epoch_s[sid] = t0 - int(msg.first_sample_index) / self.records.fs
-            newest = (int(msg.first_sample_index) + len(msg.accel_y)) / self.records.fs
+            if offer.kind == CONFLICT:
+                self._conflict(topic, sid, offer.problem, now, noted=True)
+            elif offer.bad:
+                self.faults.report(topic, sid or "?", offer.problem)
+            n = len(msg.accel_y) if offer.accepted else 0
+            newest = (int(msg.first_sample_index) + n) / self.records.fs
             if offer.accepted:
-                self._block_s = len(msg.accel_y) / self.records.fs
+                self._block_s = n / self.records.fs
             self.decider.ground(sid, offer.accepted, bool(msg.end_of_stream), self._now(newest))
             self._yield_to_simulator()
+
+    def _conflict(
+        self, topic: str, station_id: str, text: str, now: float, noted: bool = False
+    ) -> None:
+        """A second writer for ``station_id``: counted, the writers of ``topic`` named (the
+        graph's endpoints), the station not trusted for the hold; decided on at once.
+        ``noted``: the records found it (the offer's conflict), not to be noted again."""
+        self.gm_writers = describe_writers(self, topic)
+        self.faults.report(topic, station_id or "?", f"{text} (writers: {self.gm_writers})")
+        self.decider.conflict(station_id, text, now, noted=noted)
+        self._decide()
 
     def _on_alert(self, msg: EarthquakeAlert) -> None:
         with self.lock:
             topic = self.params["alert_topic"]
+            sid = msg.station_id
+            bad_tag = self.auth.problem(msg, expected=f"station:{sid}", channel=topic)
+            if bad_tag:  # dropped: not an alert of the station's, but a second writer
+                self._conflict(
+                    topic, sid, f"an alert whose tag does not verify: {bad_tag}", self._now()
+                )
+                return
             trigger = TRIGGER_NAMES.get(int(msg.trigger))
             pga = float(msg.pga_mps2)
             if trigger is None:
@@ -426,9 +507,9 @@ class SafetyNode(Node):
                 pga = math.inf  # an alert is never weakened by a bad value: every rule fires
             i = self.station_index.get(msg.station_id)
             arrival = fired_model = math.nan
-            if i is not None and msg.station_id in self.epoch_s:
-                fired = msg.trigger_time.sec + 1e-9 * msg.trigger_time.nanosec
-                fired_model = fired - self.epoch_s[msg.station_id]
+            epoch = self.block_clock.epoch_s.get(msg.station_id)
+            if i is not None and epoch is not None:
+                fired_model = seconds(msg.trigger_time) - epoch
                 arrival = alert_arrival_s(
                     fired_model,
                     i,
@@ -446,44 +527,41 @@ class SafetyNode(Node):
                 fired_model,
             )
             self.decider.alert(a)
-            self.get_logger().info(
+            self.alert_log.info(
+                f"{a.station_id} {a.trigger}",
                 f"earthquake alert {a.trigger} at {a.station_id}; its motion reaches the "
-                f"bridge at model time {arrival:.2f} s"
+                f"bridge at model time {arrival:.2f} s",
             )
             self._decide()
 
     def _on_train(self, msg: TrainState) -> None:
         with self.lock:
-            problem = train_state_problem(
+            problem = self.train_check.check(
                 msg.train_id,
-                self.params["train_id"],
                 msg.chainage_m,
                 msg.speed_mps,
+                msg.model_time_s,
                 0.0 if self.lockstep else self._stamp_age_s(msg.header.stamp),
-                max_speed_mps=self.max_speed_mps,
-                max_age_s=self.cfg.fail_safe.response_timeout_s,
             )
-            if not problem and self.last_train is not None:
-                dt = (
-                    msg.header.stamp.sec
-                    - self.last_train.header.stamp.sec
-                    + 1e-9 * (msg.header.stamp.nanosec - self.last_train.header.stamp.nanosec)
-                )
-                expected = 0.5 * (msg.speed_mps + self.last_train.speed_mps) * max(dt, 0.0)
-                jump = msg.chainage_m - self.last_train.chainage_m - expected
-                if abs(jump) > POSITION_TOLERANCE_M + 0.5 * max(msg.speed_mps, 1.0):
-                    problem = (
-                        f"chainage jumped {jump:+.1f} m against the speed "
-                        f"({self.last_train.chainage_m:.1f} -> {msg.chainage_m:.1f} m)"
+            braking = None if problem else braking_of(msg)
+            if not problem and braking != self._train_braking:
+                self._train_braking = braking
+                if braking is None:
+                    self.get_logger().warning(
+                        "the train does not say its braking: the what-ifs assume the packaged "
+                        "rates (data/control/braking.toml)"
                     )
-            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            self.decider.train_state(problem, self._now(stamp))
+                elif braking != default_braking() and self.lookahead is not None:
+                    self.get_logger().warning(
+                        f"the train brakes at {braking.service_mps2:g} / "
+                        f"{braking.emergency_mps2:g} m/s^2 after {braking.delay_s:g} s, not "
+                        "the packaged rates: the what-ifs take the train's"
+                    )
+            self.decider.train_state(problem, self._now(seconds(msg.header.stamp)), braking)
             if problem:
                 self.faults.report(self.params["train_state_topic"], msg.train_id or "?", problem)
                 self.get_logger().warning(f"TrainState not trusted: {problem}")
                 self._decide()
-                return
-            self.last_train = msg
 
     def fail_safe(self, text: str) -> None:
         """The node's own unexpected failure: a latched STOP naming it, published first."""
@@ -548,7 +626,12 @@ class SafetyNode(Node):
                 started = self._now(request.t_s)
             wall = time.perf_counter()
             target, tried = self.lookahead.target_speed(
-                records, request.t_s, request.chainage_m, request.speed_mps, request.standing_mps
+                records,
+                request.t_s,
+                request.chainage_m,
+                request.speed_mps,
+                request.standing_mps,
+                braking=request.braking,
             )
             text = ", ".join(
                 f"{w.speed_mps * 3.6:.0f} km/h {'safe' if w.safe else 'unsafe'}" for w in tried
@@ -577,21 +660,13 @@ class SafetyNode(Node):
         super().destroy_node()
 
     def _advisory_msg(self, a: Advisory) -> SpeedAdvisory:
-        m = SpeedAdvisory()
-        m.header.stamp = self.get_clock().now().to_msg()
-        m.header.frame_id = "line"
-        m.train_id = self.params["train_id"]
-        m.model_time_s = float(a.t_s)
-        m.level = int(a.level)
-        m.target_speed_mps = float(a.target_speed_mps)
-        m.reason = a.reason
-        m.causes = list(a.causes)
-        m.sequence = int(a.sequence)
-        m.latched = bool(a.latched)
+        """The advisory as published and answered, signed with the train's safety key."""
+        m = advisory_message(a, self.params["train_id"], self.get_clock().now().to_msg())
+        self.auth.sign(m, self.advisory_key)
         return m
 
     def _publish(self, a: Advisory) -> None:
-        self.adv_pub.publish(self._advisory_msg(a))
+        self.adv_pub.publish(self._advisory_msg(a))  # (signed)
         self.advisories += 1
         target = "" if math.isnan(a.target_speed_mps) else f" {a.target_speed_mps * 3.6:.0f} km/h"
         self.get_logger().info(
@@ -601,34 +676,50 @@ class SafetyNode(Node):
         )
 
     def _publish_indices(self, resp: TrainResponse) -> None:
-        m = SafetyIndices()
-        m.header.stamp = self.get_clock().now().to_msg()
-        m.train_id = self.params["train_id"]
-        m.model_time_s = float(resp.model_time_s)
-        m.limit_set = self.params["limit_set"]
-        m.valid = True
-        m.advisory_sequence = int(self.decider.policy.current.sequence)
-        for s in self.decider.states:
-            ix = SafetyIndex()
-            ix.name, ix.unit = s.name, s.unit
-            ix.value, ix.limit, ix.peak_value = float(s.value), float(s.limit), float(s.peak_value)
-            ix.peak_limit = float(s.peak_value / s.peak_ratio) if s.peak_ratio > 0 else ix.limit
-            ix.car, ix.wheelset = max(s.car, 0), max(s.wheelset, 0)
-            ix.side = int(s.side)
-            ix.reliability = float(s.reliability)
-            ix.comfort_only = bool(s.comfort_only)
-            m.indices.append(ix)
-        self.idx_pub.publish(m)
+        self.idx_pub.publish(
+            indices_message(
+                self.decider.states,
+                train_id=self.params["train_id"],
+                limit_set=self.params["limit_set"],
+                model_time_s=resp.model_time_s,
+                advisory_sequence=self.decider.policy.current.sequence,
+                stamp=self.get_clock().now().to_msg(),
+            )
+        )
 
     # -- services -----------------------------------------------------------------------------
+    def _ack_problem(self, request) -> str:
+        """Why an acknowledgement is not taken as the operator's ('' if it is, or the node
+        runs unauthenticated): an operator key's tag over the request, a counter above the
+        last one of that key (a replay is refused), the operator_id the key's name."""
+        if not self.auth.enabled:
+            return ""
+        assert self.auth.ring is not None
+        operators = tuple(self.auth.ring.ids("operator"))
+        bad = self.auth.problem(request, expected=operators, channel="acknowledge_stop")
+        if bad:
+            self.faults.report("~/acknowledge_stop", request.operator_id or "?", bad)
+            return f"not authenticated: {bad}"
+        name = request.auth_key_id.split(":", 1)[1]
+        if request.operator_id != name:
+            return f"operator_id {request.operator_id!r} is not the key's operator {name!r}"
+        return ""
+
     def _srv_get(self, request, response):
         with self.lock:
             own = self.params["train_id"]
             if request.train_id and request.train_id != own:
-                response.valid = False
-                response.message = (
-                    f"train {request.train_id!r} is not served by this node (it serves {own!r})"
+                # never a default-initialised advisory (level 0 reads PROCEED): a STOP that
+                # says why, for a client that reads the level and not `valid`
+                text = (
+                    f"no advisory for train {request.train_id!r} here (this node serves {own!r})"
                 )
+                response.valid = False
+                response.message = text
+                response.advisory = not_served_advisory(
+                    request.train_id, text, self.get_clock().now().to_msg()
+                )
+                self.auth.sign(response.advisory, self.advisory_key)
                 return response
             response.advisory = self._advisory_msg(self.decider.policy.current)
             response.valid = True  # the node decides from its start (CAUTION, waiting)
@@ -637,7 +728,13 @@ class SafetyNode(Node):
 
     def _srv_ack(self, request, response):
         with self.lock:
-            ok, text, adv = self.decider.acknowledge(int(request.sequence), request.operator_id)
+            refused = self._ack_problem(request)
+            if refused:
+                ok, text, adv = False, refused, None
+            else:
+                ok, text, adv = self.decider.acknowledge(
+                    int(request.sequence), request.operator_id, self._now()
+                )
             self.get_logger().info(
                 f"acknowledge_stop by {request.operator_id!r} for #{request.sequence}: "
                 f"{'accepted' if ok else 'refused'}: {text}"

@@ -17,24 +17,28 @@ from __future__ import annotations
 
 import threading
 
-import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import GroundMotion, TrainResponse, TrainState
 
-from tstbi_ros.control.train_state import train_state_problem
-from tstbi_ros.groundmotion.blockcheck import is_end_marker
+from tstbi_ros.control.train_state import TrainStateCheck
+from tstbi_ros.groundmotion.blockcheck import FOUND_INVALID_ON_RECEIPT, is_end_marker
+from tstbi_ros.groundmotion.blocktime import BlockClock
 from tstbi_ros.groundmotion.scenario import load_layout
+from tstbi_ros.groundmotion.station_input import CONFLICT
 from tstbi_ros.model.basis import default_modal
 from tstbi_ros.model.engine import STATUS_DIVERGED, STATUS_OK, StreamingEngine, load_kernels
 from tstbi_ros.model.irregularity import line_irregularity
 from tstbi_ros.model.simulation import DEFAULT_DT_S
 from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
+from tstbi_ros.ros.auth import MessageAuth
+from tstbi_ros.ros.convert import seconds
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, guarded
-from tstbi_ros.ros.lockstep import Progress
+from tstbi_ros.ros.lockstep import Progress, between_nodes
 from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters, positive
+from tstbi_ros.ros.writers import describe_writers, writer_seq
 
 PARAMS = [
     Param("scenario", "", "ground-motion scenario TOML giving the stations; empty: default"),
@@ -59,6 +63,13 @@ PARAMS = [
     Param("station_timeout_s", 0.5, "a station this far behind the others is stale (s)", positive),
     *STATION_INPUT,
     Param("train_state_max_age_s", 0.5, "a TrainState stamped longer ago is stale (s)", positive),
+    Param(
+        "ground_motion_max_age_s",
+        2.0,
+        "a GroundMotion block stamped longer ago (or further in the future) is not used (s)",
+        positive,
+    ),
+    Param("keys_dir", "", "key folder: verify the GroundMotion blocks; empty: unauthenticated"),
     Param("exit_at_end", False, "finish when every station has ended its stream"),
     Param("lockstep", False, "lockstep replay: report progress, TrainState ages not checked"),
 ]
@@ -107,6 +118,16 @@ class SimulatorNode(Node):
             modal, self.consist, stations, scenario.sample_rate_hz, **engine_args
         )
         self.max_speed_mps = max_train_speed_mps()
+        self.train_check = TrainStateCheck(
+            p["train_id"],
+            max_speed_mps=self.max_speed_mps,
+            max_age_s=p["train_state_max_age_s"],
+        )
+        self.block_clock = BlockClock(scenario.sample_rate_hz, p["ground_motion_max_age_s"])
+        self.auth = MessageAuth(p["keys_dir"])
+        log = self.get_logger()
+        (log.info if self.auth.enabled else log.warning)(self.auth.describe())
+        self.gm_writers = ""
         self.faults = InputFaults(self.get_logger())
         self.train_problem = ""
         self.ended: set[str] = set()
@@ -120,11 +141,14 @@ class SimulatorNode(Node):
             lambda: self.engine.model_time_s,
         )
         self.pub = self.progress.publisher(
-            self.create_publisher(TrainResponse, p["response_topic"], RELIABLE_DEEP)
+            self.create_publisher(
+                TrainResponse, p["response_topic"], between_nodes(RELIABLE_DEEP, p["lockstep"])
+            )
         )
+        from_train = between_nodes(100, p["lockstep"])
         for cls, topic, callback, depth in (
             (GroundMotion, p["ground_motion_topic"], self._on_block, RELIABLE_DEEP),
-            (TrainState, p["train_state_topic"], self._on_train, 100),
+            (TrainState, p["train_state_topic"], self._on_train, from_train),
         ):
             self.progress.subscription(cls, topic, guarded(self, topic, callback), depth)
         self.published = 0
@@ -148,29 +172,35 @@ class SimulatorNode(Node):
             "stations_ended": len(self.ended),
             "bad_messages": self.faults.summary() or "none",
         }
+        values["authentication"] = self.auth.describe()
+        conflicts = e.station_conflicts()
         if e.status == STATUS_DIVERGED:
             return ERROR, f"model diverged: {e.detail}", values
+        if conflicts:
+            values["ground_motion_writers"] = self.gm_writers
+            return (
+                ERROR,
+                f"ground motion from two writers: {'; '.join(conflicts)} (writers of "
+                f"{self.params['ground_motion_topic']}: {self.gm_writers})",
+                values,
+            )
         if e.status != STATUS_OK:
             return WARN, f"degraded input: {e.detail}", values
         if self.train_problem:
             return WARN, self.train_problem, values
         if self.faults.counts:
             return WARN, f"bad messages: {self.faults.summary()}", values
+        if not self.auth.enabled:
+            return WARN, f"integrating on complete input; {self.auth.describe()}", values
         return OK, "integrating on complete input", values
 
     def _on_train(self, msg: TrainState) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
-        age = now - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        age = now - seconds(msg.header.stamp)
         if self.params["lockstep"]:  # stamped with model time; applied at the step's end
             age = 0.0
-        problem = train_state_problem(
-            msg.train_id,
-            self.params["train_id"],
-            msg.chainage_m,
-            msg.speed_mps,
-            age,
-            max_speed_mps=self.max_speed_mps,
-            max_age_s=self.params["train_state_max_age_s"],
+        problem = self.train_check.check(
+            msg.train_id, msg.chainage_m, msg.speed_mps, msg.model_time_s, age
         )
         if problem:
             self.train_problem = f"TrainState not believed ({problem}): last trusted state kept"
@@ -179,24 +209,42 @@ class SimulatorNode(Node):
         self.train_problem = ""
         self.engine.set_train_speed(self.engine.model_time_s, float(msg.speed_mps))
 
-    def _on_block(self, msg: GroundMotion) -> None:
+    def _on_block(self, msg: GroundMotion, info) -> None:
         e = self.engine
+        topic = self.params["ground_motion_topic"]
+        sid = msg.station_id
+        bad_tag = self.auth.problem(msg, expected=f"station:{sid}", channel=topic)
+        if bad_tag:  # a writer without the station's key: another writer
+            self._conflict(sid, f"a block whose tag does not verify: {bad_tag}")
+            return
         if not is_end_marker(msg):  # (an end marker has no samples to offer)
-            e.add_block(
-                msg.station_id,
+            quality, detail = int(msg.quality), msg.quality_detail
+            when = self.block_clock.problem(
+                sid,
                 int(msg.first_sample_index),
-                np.asarray(msg.accel_y, dtype=float),
-                np.asarray(msg.accel_z, dtype=float),
-                x=np.asarray(msg.accel_x, dtype=float),
+                seconds(msg.first_sample_time),
+                None
+                if self.params["lockstep"]
+                else self.get_clock().now().nanoseconds * 1e-9 - seconds(msg.header.stamp),
+            )
+            if when:  # not used: the gap rule, the station not trusted for the hold
+                quality, detail = FOUND_INVALID_ON_RECEIPT, when
+            e.add_block(  # (the arrays as they came: their lengths are checked first)
+                sid,
+                int(msg.first_sample_index),
+                msg.accel_y,
+                msg.accel_z,
+                x=msg.accel_x,
                 sample_rate_hz=float(msg.sample_rate_hz),
-                quality=int(msg.quality),
-                quality_detail=msg.quality_detail,
+                quality=quality,
+                quality_detail=detail,
+                writer_seq=writer_seq(info),
             )
             offer = e.last_offer
-            if offer is not None and offer.bad:
-                self.faults.report(
-                    self.params["ground_motion_topic"], msg.station_id or "?", offer.problem
-                )
+            if offer is not None and offer.kind == CONFLICT:
+                self._conflict(sid, offer.problem, noted=True)
+            elif offer is not None and offer.bad:
+                self.faults.report(topic, sid or "?", offer.problem)
         if msg.end_of_stream and msg.station_id in e.station_index:
             e.end_station(msg.station_id)
             self.ended.add(msg.station_id)
@@ -206,6 +254,15 @@ class SimulatorNode(Node):
             self._publish(e.sim.last)
         if self.params["exit_at_end"] and len(self.ended) == self.n_stations:
             self.finished.set()
+
+    def _conflict(self, station_id: str, text: str, noted: bool = False) -> None:
+        """A second writer for ``station_id``: counted with the writers the graph lists; the
+        station not trusted for the hold (``noted``: the engine found it itself)."""
+        topic = self.params["ground_motion_topic"]
+        self.gm_writers = describe_writers(self, topic)
+        self.faults.report(topic, station_id or "?", f"{text} (writers: {self.gm_writers})")
+        if not noted:
+            self.engine.note_conflict(station_id, text)
 
     def fail_safe(self, text: str) -> None:
         """A last response that no receiver can take as valid: STATUS_DIVERGED, the cause."""

@@ -20,20 +20,39 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from tstbi_msgs.msg import SafetyIndices, SpeedAdvisory, TrainResponse, TrainState
 
-from tstbi_ros.control.braking import STOP, BrakingParams, TrainControl
+from tstbi_ros.control.braking import STOP, BrakingParams, TrainControl, default_braking
+from tstbi_ros.ros.auth import MessageAuth
+from tstbi_ros.ros.convert import time_msg, train_state_message
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, guarded
-from tstbi_ros.ros.lockstep import Progress
+from tstbi_ros.ros.lockstep import Progress, between_nodes
 from tstbi_ros.ros.params import Param, declare_parameters, non_negative, positive
 from tstbi_ros.ros.qos import ADVISORY_QOS, LOCKSTEP_ADVISORY_QOS
+
+_BRAKING = default_braking()  # data/control/braking.toml: the look-ahead assumes the same
 
 PARAMS = [
     Param("train_id", "T1", "train id"),
     Param("start_m", -5.0, "leading-axle chainage at model time 0 (m)"),
     Param("speed_kmh", 300.0, "initial speed (km/h)", positive),
-    Param("service_brake_mps2", 0.5, "service braking deceleration (m/s^2)", positive),
-    Param("emergency_brake_mps2", 1.0, "emergency braking deceleration (m/s^2)", positive),
-    Param("brake_delay_s", 0.5, "advisory to full braking effort (s)", non_negative),
+    Param(
+        "service_brake_mps2",
+        _BRAKING.service_mps2,
+        "service braking deceleration (m/s^2; default: data/control/braking.toml)",
+        positive,
+    ),
+    Param(
+        "emergency_brake_mps2",
+        _BRAKING.emergency_mps2,
+        "emergency braking deceleration (m/s^2; default: data/control/braking.toml)",
+        positive,
+    ),
+    Param(
+        "brake_delay_s",
+        _BRAKING.delay_s,
+        "advisory to full braking effort (s; default: data/control/braking.toml)",
+        non_negative,
+    ),
     Param("open_loop", False, "keep the speed constant whatever is advised"),
     Param("state_period_s", 0.05, "TrainState every this much model time (s)", positive),
     Param("advisory_topic", "/speed_advisory", "SpeedAdvisory topic"),
@@ -41,6 +60,11 @@ PARAMS = [
     Param("train_state_topic", "/train_state", "TrainState topic"),
     Param("indices_topic", "/safety_indices", "SafetyIndices topic (the clock in lockstep)"),
     Param("lockstep", False, "lockstep replay: clocked by SafetyIndices, progress reported"),
+    Param(
+        "keys_dir",
+        "",
+        "key folder: verify the safety node's SpeedAdvisories; empty: unauthenticated (said)",
+    ),
 ]
 
 
@@ -70,9 +94,12 @@ class TrainNode(Node):
             lambda: self.control.t,
         )
         self.pub = self.progress.publisher(
-            self.create_publisher(TrainState, p["train_state_topic"], 100)
+            self.create_publisher(TrainState, p["train_state_topic"], between_nodes(100, lockstep))
         )
         self.faults = InputFaults(self.get_logger())
+        self.auth = MessageAuth(p["keys_dir"])
+        log = self.get_logger()
+        (log.info if self.auth.enabled else log.warning)(self.auth.describe())
         self.error: BaseException | None = None
         self.advisory_writers = 0
         self._pending_advisories: list[tuple[int, int, float, str]] = []  # lockstep
@@ -88,7 +115,10 @@ class TrainNode(Node):
         )
         if lockstep:
             self.progress.subscription(
-                SafetyIndices, clock_topic, guarded(self, clock_topic, self._on_indices), 1000
+                SafetyIndices,
+                clock_topic,
+                guarded(self, clock_topic, self._on_indices),
+                between_nodes(1000, lockstep),
             )
         else:
             self.create_subscription(
@@ -149,8 +179,16 @@ class TrainNode(Node):
         if msg.train_id and msg.train_id != self.params["train_id"]:
             return
         level, target = int(msg.level), float(msg.target_speed_mps)
-        problem = ""
-        if level not in (
+        problem = self.auth.problem(
+            msg,
+            expected=f"safety:{self.params['train_id']}",
+            channel=self.params["advisory_topic"],
+        )
+        if problem:  # not the safety node's: nothing tells this train what is safe
+            self.faults.report(self.params["advisory_topic"], msg.train_id or "?", problem)
+            self.fail_safe(f"advisory #{msg.sequence} not authenticated ({problem})")
+            return
+        elif level not in (
             SpeedAdvisory.PROCEED,
             SpeedAdvisory.CAUTION,
             SpeedAdvisory.REDUCE_SPEED,
@@ -208,16 +246,16 @@ class TrainNode(Node):
 
     def _publish(self, t: float) -> None:
         c = self.control
-        m = TrainState()
-        if self.params["lockstep"]:  # the replay's clock is the model's
-            m.header.stamp.sec = int(t)
-            m.header.stamp.nanosec = min(round((t - int(t)) * 1e9), 999_999_999)
-        else:
-            m.header.stamp = self.get_clock().now().to_msg()
-        m.header.frame_id = "line"
-        m.train_id = self.params["train_id"]
-        m.chainage_m = float(c.x)
-        m.speed_mps = float(c.v)
-        m.accel_mps2 = float(c.a)
-        m.direction = TrainState.DIRECTION_INCREASING
-        self.pub.publish(m)
+        # in a lockstep replay the stamp is the model's clock, live the wall clock
+        stamp = time_msg(t) if self.params["lockstep"] else self.get_clock().now().to_msg()
+        self.pub.publish(
+            train_state_message(
+                train_id=self.params["train_id"],
+                chainage_m=c.x,
+                speed_mps=c.v,
+                accel_mps2=c.a,
+                model_time_s=t,
+                braking=c.p,
+                stamp=stamp,
+            )
+        )
