@@ -19,6 +19,12 @@ nodes, and the player):
   first indices that name it (``advisory_sequence``), and the simulator applies a TrainState
   at the model time it has reached when the state arrives (the end of the player's step).
 
+Between the lockstep nodes (the simulator's responses to the safety node, its indices to
+the train node, the train's states to both) the topics are transient-local
+(:func:`between_nodes`): a reader whose discovery of a writer completes after the writer's
+first message - a busy machine; seen as a replay that waited 300 s for a TrainState the
+simulator never got - still receives it, where a volatile reader never would.
+
 Only callbacks that take a counted message do work, so "every published message taken"
 means nothing is left to happen: the step is over.
 
@@ -37,6 +43,8 @@ from collections.abc import Callable, Iterable
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from tstbi_ros.ros.faults import same_arity, takes_info
+
 POLL_PERIOD_S = 0.02
 REPORT_PERIOD_S = 0.2
 PROGRESS_TOPIC = "/replay/progress"
@@ -48,6 +56,23 @@ PROGRESS_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+
+def between_nodes(qos: QoSProfile | int, lockstep: bool) -> QoSProfile | int:
+    """``qos`` for a topic from one lockstep node to another: in lockstep, reliable and
+    transient-local with at least 1000 kept (the writer's history is what a late reader
+    gets); as given otherwise. (A transient-local writer serves volatile readers too.)"""
+    if not lockstep:
+        return qos
+    base = QoSProfile(depth=qos) if isinstance(qos, int) else qos
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(base.depth, 1000),
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        liveliness=base.liveliness,
+        liveliness_lease_duration=base.liveliness_lease_duration,
+    )
 
 
 class Progress:
@@ -98,7 +123,7 @@ class Progress:
                     got = sub.handle.take_message(sub.msg_type, sub.raw)
                 if got is None:
                     break
-                run(got[0])
+                run(*got[:2]) if takes_info(run) else run(got[0])
 
     def counted(self, topic: str, callback: Callable) -> Callable:
         if not self.enabled:
@@ -111,7 +136,7 @@ class Progress:
                 self.taken[topic] += 1
                 self.report()
 
-        return run
+        return same_arity(callback, run)
 
     def publisher(self, pub):
         if not self.enabled:
