@@ -22,6 +22,8 @@ from pathlib import Path
 import pytest
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+import contextlib
+
 from tstbi_ros.ros.env import ensure_localhost_discovery
 
 ensure_localhost_discovery()  # and the loopback-only Fast DDS profile, for every process
@@ -40,7 +42,7 @@ TSTBI = [sys.executable, "-m", "tstbi_ros"]
 # The hang guard of every wait in the suite (s). The slowest single step is ~110 s (the
 # early-warning closed loop on one core); ten times the usual ones (node start-up 1-4 s,
 # ~30 s on an empty numba cache; a pipeline run 20-60 s) and more.
-HANG_S = 900.0
+HANG_S = float(os.environ.get("TSTBI_TEST_HANG_S", "900"))  # lower it to debug a hang
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -141,14 +143,40 @@ def spawn(tmp_path):
         return proc
 
     yield start
+    for proc in procs:  # asked first: a node killed while it creates its DDS participant
+        proc.signal(signal.SIGTERM)  # leaves a shared-memory port that hangs the next one
     for proc in procs:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.p.wait(2.0)
         proc.kill()
+
+
+@pytest.fixture
+def keys(tmp_path):
+    """A key folder for the default stations, train T1 and the operator disp-1."""
+    from tstbi_ros.security.keys import create_keys
+
+    folder = tmp_path / "keys"
+    create_keys(folder, stations=["GM00", "GM08", "GM15"], trains=["T1"], operators=["disp-1"])
+    return folder
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The end-to-end (slow) tests first, in their modules' order: the workers start on the
+    long ones and share out the short ones at the end, instead of one worker finishing a
+    two-minute test alone while the others are idle."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 @pytest.fixture(scope="session", autouse=True)
 def clean_shared_memory():
     """Tests kill nodes with SIGKILL, which leaves Fast DDS shared-memory segments behind:
-    remove the zombie ones (``fastdds shm clean`` leaves live ones alone) at the end."""
+    the half-created ports that would hang a participant's start are removed first (as every
+    node does, ``tstbi_ros.ros.shm``); the zombie ones (``fastdds shm clean`` leaves live
+    ones alone) at the end."""
+    from tstbi_ros.ros.shm import remove_half_created_ports
+
+    remove_half_created_ports()
     yield
     fastdds = Path(sys.executable).with_name("fastdds")
     if fastdds.exists():

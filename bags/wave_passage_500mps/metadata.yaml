@@ -71,7 +71,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_4dfb61a47f58834ebafcd9f82fdb5a13b1e2ba642455c22818aa0c83726b7e7d
+      type_description_hash: RIHS01_aa97a3e1808d0d1c861f4a22415ff2a4e163630519da0cde84143c6548fbaac4
     message_count: 2
   - topic_metadata:
       name: /train_state
@@ -93,7 +93,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_128900b3575ec8b12fd5beb696e14481540e453b1d8da138b32dc73a6c303154
+      type_description_hash: RIHS01_08765b9121a3c420adc15946b3c7fd48ec6688f12f5b4b7b7f5771ec095e4535
     message_count: 80
   compression_format: ''
   compression_mode: ''

@@ -37,8 +37,9 @@ def _alert(feeder, station="GM00"):
     feeder.matched(pub)
     a = EarthquakeAlert()
     a.station_id, a.trigger, a.pga_mps2, a.jma_intensity = station, 1, 0.8, 4.5
-    t = feeder.k / 200.0
-    a.trigger_time.sec, a.trigger_time.nanosec = int(t), round((t % 1) * 1e9)
+    feeder.set_record_time(a.trigger_time, feeder.k / 200.0)
+    a.header.stamp = feeder.node.get_clock().now().to_msg()
+    feeder.auth.sign(a, f"station:{station}")
     pub.publish(a)
     return pub
 
@@ -74,7 +75,10 @@ def test_alert_unassessed_then_nan_blocks_stop_latched_never_proceed(spawn, feed
     assert all(a.level != 0 for a in feeder.advisories if a.sequence > again.sequence)
     get = feeder.node.create_client(GetAdvisory, "/safety/get_advisory")
     other = _call(feeder, get, GetAdvisory.Request(train_id="T9"))
-    assert not other.valid and "'T9' is not served" in other.message
+    assert not other.valid and "no advisory for train 'T9' here" in other.message
+    # and a client that reads only the level reads STOP, never the default PROCEED
+    assert other.advisory.level == 3 and other.advisory.train_id == "T9"
+    assert "no advisory for train 'T9' here" in other.advisory.reason
     del keep
 
 
@@ -168,7 +172,7 @@ def test_simulator_death_under_the_pipeline_ends_fail_safe_recorded(tmp_path):
     assert re.search(r"stopped the rest \S+ s after its death", log), log[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["run_ok"] is False and summary["failure"]["node"] == "simulator"
-    assert "RUN FAILED: node simulator" in log
+    assert "RUN FAILED: simulator (node simulator" in log
     adv = read_messages(out / "bag", "/speed_advisory")
     assert adv[-1].level == 3 and adv[-1].latched, [(a.level, a.reason) for a in adv]
     assert any("no TrainResponse for" in a.reason for a in adv), [a.reason for a in adv]
@@ -417,3 +421,90 @@ def test_the_train_takes_an_advisory_it_cannot_understand_as_stop(spawn, feeder)
     assert "advisory #4 not understood (unknown level 7): STOP" in train.output()
     assert "bad message #1 on /speed_advisory from T1" in train.output()
     assert train.p.poll() is None
+
+
+def _pipeline_killing(tmp_path, node: str, after_alert_s: float = 0.5):
+    """``tstbi pipeline`` with ``node`` SIGKILLed ``after_alert_s`` after the first alert:
+    (exit code, log)."""
+    import conftest
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [*conftest.TSTBI, "pipeline", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=conftest.REPO,
+    )
+    lines, pid, killed = [], None, False
+    for line in proc.stdout:
+        lines.append(line)
+        m = re.search(rf"started {node} \(\w+\), pid (\d+)", line)
+        if m:
+            pid = int(m.group(1))
+        if pid and not killed and "EARTHQUAKE ALERT" in line:
+            time.sleep(after_alert_s)
+            subprocess.run(["kill", "-9", str(pid)], check=False)
+            killed = True
+    return proc.wait(HANG_S), "".join(lines), out
+
+
+def test_the_safety_node_killed_under_the_pipeline_ends_with_the_train_braking(tmp_path):
+    """The launcher keeps the train node and the recorder up until the train has taken the
+    loss of its advisory writer as STOP and its braking is recorded: the bag ends with
+    emergency braking, the run failed naming the safety node."""
+    code, log, out = _pipeline_killing(tmp_path, "safety")
+    assert code == 1, log[-3000:]
+    assert "the train took the loss of safety as STOP" in log, log[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["run_ok"] is False and summary["failure"]["node"] == "safety"
+    last = summary["train_state_last"]
+    assert last["accel_mps2"] == pytest.approx(-1.0), last  # emergency braking, recorded
+    states = read_messages(out / "bag", "/train_state")
+    assert states[-1].accel_mps2 == pytest.approx(-1.0)
+    assert states[-1].speed_mps < states[0].speed_mps
+    assert "RUN FAILED: safety" in log
+
+
+def test_a_full_disk_ends_the_pipeline_saying_so(tmp_path):
+    """The recorder on a 5 MB tmpfs: it dies with ENOSPC; the pipeline ends saying "RUN
+    FAILED: recorder: no space left on device", exit 1, no traceback, the summary printed
+    when it does not fit; the bag, copied where there is space, is readable after
+    tstbi bag reindex."""
+    import shutil
+
+    import conftest
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=5m", "tmpfs", str(disk)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip()}")
+    try:
+        out = disk / "run"
+        r = subprocess.run(
+            [*conftest.TSTBI, "pipeline", "--out", str(out)],
+            capture_output=True,
+            text=True,
+            cwd=conftest.REPO,
+            timeout=HANG_S,
+            check=False,
+        )
+        log = r.stdout + r.stderr
+        assert r.returncode == 1, log[-3000:]
+        assert "RUN FAILED: recorder: no space left on device" in log, log[-3000:]
+        assert "Traceback" not in log, log[-5000:]
+        if not (out / "summary.json").is_file():
+            assert "summary.json not written" in log and '"run_ok": false' in log
+        copy = tmp_path / "bag"
+        shutil.copytree(out / "bag", copy)
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+    r = tstbi("bag", "reindex", str(copy))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert read_messages(copy, "/ground_motion")  # what the bag holds is read again

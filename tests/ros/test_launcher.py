@@ -152,6 +152,10 @@ def test_single_process_mode(tmp_path, spawn):
             "'x' = {'y': 1} is not a bool",
         ),
         ("this is = = not toml", "not valid TOML"),
+        (
+            '[launch]\nkeys_dir = "nowhere"\n[[node]]\nname = "a"\nkind = "probe_sink"\n',
+            "keys_dir 'nowhere': no such folder",
+        ),
         ("[launch]\n", "nothing to launch"),
     ],
 )
@@ -161,6 +165,27 @@ def test_bad_config_names_file_and_key(tmp_path, text, message):
     with pytest.raises(LaunchConfigError, match=re.escape(message)) as err:
         load_launch_config(path, set(NODE_KINDS))
     assert str(path) in str(err.value)
+
+
+def test_the_launch_key_folder_goes_to_every_node_that_signs_or_verifies(tmp_path):
+    from tstbi_ros.ros.launch_config import with_keys_dir
+    from tstbi_ros.ros.nodes import node_class
+
+    (tmp_path / "keys").mkdir()
+    path = tmp_path / "run.toml"
+    path.write_text(
+        '[launch]\nkeys_dir = "keys"\n'
+        + "".join(f'[[node]]\nname = "{k}"\nkind = "{k}"\n' for k in ("recorder", "safety"))
+        + '[[node]]\nname = "train"\nkind = "train"\n[node.parameters]\nkeys_dir = "/own"\n'
+    )
+    config = with_keys_dir(
+        load_launch_config(path, set(NODE_KINDS)),
+        lambda kind: any(p.name == "keys_dir" for p in node_class(kind).PARAMETERS),
+    )
+    given = {n.name: n.parameters.get("keys_dir") for n in config.nodes}
+    assert given == {"recorder": None, "safety": str(tmp_path / "keys"), "train": "/own"}
+    kinds = [k for k in NODE_KINDS if any(p.name == "keys_dir" for p in node_class(k).PARAMETERS)]
+    assert sorted(kinds) == ["ground_motion", "safety", "simulator", "train"]
 
 
 def test_bad_config_exit_code(tmp_path):

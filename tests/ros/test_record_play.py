@@ -84,6 +84,29 @@ def test_topic_appearing_later_is_picked_up(tmp_path, spawn):
     assert len(payloads_by_topic(bag)["/late/topic"]) == 100
 
 
+def test_the_bag_names_every_writer_of_a_topic(tmp_path, spawn):
+    """Two writers on /gm (two processes): the bag's metadata names both, by node and
+    endpoint GID (custom_data tstbi.writers./gm), as the pipeline's summary reports them."""
+    from tstbi_ros.pipeline import recorded_writers
+
+    bag = tmp_path / "bag"
+    rec = spawn("record", "-o", str(bag), "/gm")
+    wait_for_text(rec, "recording")
+    first = source(spawn, "topics:=[/gm]", "count:=0")
+    wait_for_text(rec, "subscribed /gm")
+    second = spawn(
+        "node", "probe_source", "--ros-args", "-r", "__node:=second_writer",
+        "-p", "topics:=[/gm]", "-p", "count:=0",
+    )  # fmt: skip
+    wait_until(lambda: "second_writer" in rec.output() or _flushed(bag) > 400, "both writing")
+    time.sleep(2.0)  # the recorder's graph discovery runs every second
+    first.stop(), second.stop()
+    assert rec.stop() == 0
+    writers = recorded_writers(bag)["/gm"]
+    assert len(writers) == 2 and any("/second_writer (gid " in w for w in writers), writers
+    assert len({w.split("gid ")[1] for w in writers}) == 2
+
+
 def _flushed(bag) -> int:
     """Messages on disk in a bag being written (0 before its first chunk)."""
     from tstbi_ros.bag.errors import BagError

@@ -28,7 +28,7 @@ class Feeder:
     RATE = 4.0
     MAX_LEAD_S = 0.1
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, keys_dir: str = "") -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -40,8 +40,10 @@ class Feeder:
             TrainState,
         )
 
+        from tstbi_ros.ros.auth import MessageAuth
         from tstbi_ros.ros.safety import LATCHED
 
+        self.auth = MessageAuth(keys_dir)  # signs the blocks as a ground-motion node would
         if not rclpy.ok():
             rclpy.init()
         self.rclpy = rclpy
@@ -68,12 +70,18 @@ class Feeder:
         self.executor.add_node(self.node)
         self.k = 0  # sample index
         self.x = -5.0
+        self.epoch_s = float(int(time.time()))  # record clock of sample 0, as a stream's
         self._t0 = time.monotonic()  # wall time of model time 0 at RATE
         self._trusted_t = -math.inf  # newest response sent that the node should evaluate
         self._stalled_at = math.nan  # decided_t when the node last stopped evaluating
 
     def _on_indices(self, msg) -> None:
         self.decided_t = max(self.decided_t, msg.model_time_s)
+
+    def set_record_time(self, stamp, model_time_s: float) -> None:
+        """Write the record-clock time of model time ``model_time_s`` into ``stamp``."""
+        t = self.epoch_s + model_time_s
+        stamp.sec, stamp.nanosec = int(t), min(round((t - int(t)) * 1e9), 999_999_999)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -91,12 +99,14 @@ class Feeder:
             "advisory not seen; got " + "; ".join(f"{a.level} {a.reason}" for a in self.advisories)
         )
 
-    def until(self, predicate, what: str, timeout: float = HANG_S):
-        """Spin until ``predicate()`` is true (returned), or fail naming ``what``."""
+    def until(self, predicate, what: str, seen=None, timeout: float = HANG_S):
+        """Spin until ``predicate()`` is true (returned), or fail naming ``what`` (and what
+        ``seen()`` says was seen instead)."""
         end = time.monotonic() + timeout
         while not (got := predicate()):
             if time.monotonic() > end:
-                raise AssertionError(f"{what}: not within {timeout:.0f} s")
+                instead = f"; seen: {seen()}" if seen is not None else ""
+                raise AssertionError(f"{what}: not within {timeout:.0f} s{instead}")
             self.executor.spin_once(timeout_sec=0.02)
         return got
 
@@ -154,9 +164,11 @@ class Feeder:
         climbing: bool = False,
         gm_nan_station: str | None = None,
         accel_y: float = 0.01,
+        gm_edit=None,
     ):
         """n samples (and responses), in blocks of up to BLOCK samples; `gm_nan_station`'s
-        samples are NaN while still marked QUALITY_OK."""
+        samples are NaN while still marked QUALITY_OK; ``gm_edit(m)`` may change each block
+        before it is signed and sent."""
         trusted = not (nan or stale or lowpass_hz != 20.0)
         done = 0
         while done < n:
@@ -166,10 +178,15 @@ class Feeder:
                 m = self.GroundMotion()
                 m.station_id, m.chainage_m, m.sample_rate_hz = sid, ch, 200.0
                 m.first_sample_index = self.k
+                self.set_record_time(m.first_sample_time, self.k / 200.0)
                 value = math.nan if sid == gm_nan_station else 0.0
                 lateral = math.nan if sid == gm_nan_station else accel_y
                 m.accel_x, m.accel_z = [value] * m_block, [value] * m_block
                 m.accel_y = [lateral] * m_block
+                m.header.stamp = self.node.get_clock().now().to_msg()
+                if gm_edit is not None:
+                    gm_edit(m)
+                self.auth.sign(m, f"station:{sid}")
                 self.gm.publish(m)
             for _ in range(m_block):
                 self.k += 1
@@ -295,7 +312,7 @@ def test_an_alert_gets_the_instant_tables_target_at_once(spawn, feeder, tmp_path
     assert all(a.level < 2 for a in feeder.advisories)  # no alert yet: no table target
     a = EarthquakeAlert()
     a.station_id, a.chainage_m, a.trigger, a.pga_mps2 = "GM00", 0.0, 1, 0.1 * G
-    a.trigger_time.sec = 1
+    feeder.set_record_time(a.trigger_time, 1.0)
     alerts.publish(a)
     adv = feeder.wait_for(lambda a: a.level == 2)
     assert "instant_table" in adv.causes and adv.reason.startswith("instant table")
@@ -379,16 +396,18 @@ def test_a_climbing_wheel_stops_the_train_saying_so(spawn, feeder):
     assert "wheel climbing at car 0 wheelset 0" in stop.reason, stop.reason
 
 
-def test_dispatch_client_example_gets_and_acknowledges_a_stop(spawn, feeder, tmp_path):
-    """examples/dispatch_client.py as a dispatcher runs it: the advisory in force on start,
-    the STOP as it comes, its acknowledgement by sequence, the release."""
+def test_dispatch_client_example_gets_and_acknowledges_a_stop(spawn, keys, tmp_path):
+    """examples/dispatch_client.py as a dispatcher runs it, authenticated: the advisory in
+    force on start, the STOP as it comes (its tag verified), its acknowledgement by sequence
+    signed with the operator's key, the release."""
     import json
     import subprocess
     import sys
     from pathlib import Path
 
     repo = Path(__file__).resolve().parents[2]
-    safety(spawn)
+    feeder = Feeder("dispatch_test_feeder", str(keys))
+    safety(spawn, f"keys_dir:={keys}")
     feeder.wait_matched()
     feeder.step(900)
     feeder.wait_for(lambda a: a.level == 0)
@@ -403,6 +422,10 @@ def test_dispatch_client_example_gets_and_acknowledges_a_stop(spawn, feeder, tmp
                 "--timeout",
                 str(HANG_S),
                 "--exit-after-release",
+                "--keys",
+                str(keys),
+                "--operator",
+                "disp-1",
             ],
             stdout=out,
             stderr=subprocess.STDOUT,
@@ -421,7 +444,9 @@ def test_dispatch_client_example_gets_and_acknowledges_a_stop(spawn, feeder, tmp
         finally:
             if client.poll() is None:
                 client.kill()
+            feeder.close()
     events = [json.loads(line) for line in log.read_text().splitlines() if line.startswith("{")]
+    assert not [e for e in events if e["event"] == "unauthenticated"], events
     kinds = [e["event"] for e in events]
     assert kinds[0] in ("advisory", "in_force"), kinds
     in_force = next(e for e in events if e["event"] == "in_force")

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from conftest import tstbi
 
+from tstbi_ros.control.braking import BrakingPlan
 from tstbi_ros.model.simulation import TrainPath
 from tstbi_ros.safety.ground import StationRecords
-from tstbi_ros.safety.lookahead import BrakingPlan
 from tstbi_ros.safety.policy import load_policy
 
 pytestmark = pytest.mark.slow  # end to end: `make test`, not `make test-fast`
@@ -146,15 +146,17 @@ def test_closed_loop_command_prints_both_loops():
 
 def test_the_lookahead_plan_brakes_as_the_train_node():
     """The look-ahead's closed-form plan and the train node's stepped braking are two
-    descriptions of one REDUCE_SPEED: the same parameters (the policy's look-ahead braking is
-    the train node's default) and the same trajectory, within 2 cm over 50 s."""
-    from tstbi_ros.control.braking import REDUCE_SPEED, BrakingParams, TrainControl
-    from tstbi_ros.safety.policy import load_policy
+    descriptions of one REDUCE_SPEED: the same parameters (both read data/control/braking.toml)
+    and the same trajectory, within 2 cm over 50 s."""
+    from tstbi_ros.control.braking import REDUCE_SPEED, TrainControl, default_braking
+    from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
 
-    la = load_policy().lookahead
-    params = BrakingParams()
-    assert (la.service_brake_mps2, la.brake_delay_s) == (params.service_mps2, params.delay_s)
-    plan = BrakingPlan(0.0, -1000.0, 80.0, 60.0, la.service_brake_mps2, la.brake_delay_s)
+    params = default_braking()
+    assert (
+        build_lookahead(LookaheadSetup(None, "default", None, None, "none", 1, -5.0)).braking
+        == params
+    )
+    plan = BrakingPlan(0.0, -1000.0, 80.0, 60.0, params.service_mps2, params.delay_s)
     train = TrainControl(params, -1000.0, 80.0)
     train.advise(0.0, REDUCE_SPEED, 60.0)
     for t in np.arange(0.5, 50.0, 0.5):
