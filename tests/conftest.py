@@ -12,6 +12,7 @@ other work beside it, so a slow machine makes a test slower, never red. Speed is
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -149,6 +150,22 @@ def spawn(tmp_path):
         with contextlib.suppress(subprocess.TimeoutExpired):
             proc.p.wait(2.0)
         proc.kill()
+
+
+def sample_clocked_policy(tmp_path: Path) -> Path:
+    """The packaged advisory policy with its wall-clock watchdogs at 30 s (a response, a
+    block or a train state not seen for that long; a response stamped that long ago): for a
+    test of what the samples decide, on a loaded machine that delays a feeder past 0.5 s.
+    The watchdogs themselves are tested with the packaged values."""
+    from importlib.resources import files
+
+    text = (files("tstbi_ros") / "data/safety/policy.toml").read_text()
+    for key in ("response_timeout_s", "ground_motion_timeout_s", "train_state_timeout_s"):
+        text, n = re.subn(rf"^{key} = [0-9.]+", f"{key} = 30.0", text, flags=re.M)
+        assert n == 1, key
+    path = tmp_path / "sample_clocked_policy.toml"
+    path.write_text(text)
+    return path
 
 
 @pytest.fixture

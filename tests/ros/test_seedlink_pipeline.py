@@ -5,14 +5,12 @@ advisories as the file replay of the same records."""
 
 from __future__ import annotations
 
-import re
 import time
-from importlib.resources import files as package_files
 
 import numpy as np
 import obspy
 import pytest
-from conftest import HANG_S, read_messages, wait_for_text, wait_until
+from conftest import HANG_S, read_messages, sample_clocked_policy, wait_for_text, wait_until
 from seedlink_server import SeedLinkServer, records_of
 
 from tstbi_ros.groundmotion.scenario import load_scenario
@@ -76,19 +74,6 @@ def _scenarios(tmp_path, files, server):
         )
     )
     return replay, live
-
-
-def _sample_clocked_policy(tmp_path):
-    """The packaged policy with the wall-clock watchdogs at 30 s: a loaded machine that
-    delays a block or a response past 0.5 s (a STOP during the alert, tested elsewhere) must
-    not change what this test compares, the decisions the samples make."""
-    text = (package_files("tstbi_ros") / "data/safety/policy.toml").read_text()
-    for key in ("response_timeout_s", "ground_motion_timeout_s", "train_state_timeout_s"):
-        text, n = re.subn(rf"^{key} = [0-9.]+", f"{key} = 30.0", text, flags=re.M)
-        assert n == 1, key
-    path = tmp_path / "policy.toml"
-    path.write_text(text)
-    return path
 
 
 class _Decided:
@@ -196,7 +181,7 @@ def test_seedlink_feed_decides_as_the_file_replay(tmp_path, spawn):
     )
     with SeedLinkServer(records, rate=1.0) as server:
         replay, live = _scenarios(tmp_path, files, server.address)
-        policy = _sample_clocked_policy(tmp_path)
+        policy = sample_clocked_policy(tmp_path)
         adv_file, resp_file, _d, _log = _run(tmp_path, spawn, "file", replay, policy)
         adv_live, resp_live, diags, log = _run(tmp_path, spawn, "live", live, policy)
     assert "SeedLink feed ended by the server" in log and "late_samples 0" in log
