@@ -33,6 +33,12 @@ def seconds(stamp) -> float:
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
+def stamp_age_s(node, stamp) -> float:
+    """Age of a header stamp on ``node``'s clock (s): one machine, or synchronised clocks (a
+    replayed bag's old stamps read as stale, as they should)."""
+    return node.get_clock().now().nanoseconds * 1e-9 - seconds(stamp)
+
+
 def set_time(stamp, t_s: float) -> None:
     """Write ``t_s`` (s) into a ``builtin_interfaces/Time``; the nanoseconds never reach 1 s."""
     sec = math.floor(t_s)

@@ -29,7 +29,7 @@ from tstbi_ros.bag.writer import BagWriter
 from tstbi_ros.ros import qos as rqos
 from tstbi_ros.ros.msgtypes import message_class
 from tstbi_ros.ros.params import Param, declare_parameters, non_empty, positive
-from tstbi_ros.ros.writers import endpoint_gid_hex
+from tstbi_ros.ros.writers import writers_of
 
 # Graph-internal topics that `ros2 bag record --all` users rarely want in a regression bag.
 DEFAULT_EXCLUDED = ("/rosout", "/parameter_events")
@@ -98,13 +98,9 @@ class RecorderNode(Node):
             if sub is None:
                 continue
             seen = self._writers.setdefault(topic, {})
-            for p in self.get_publishers_info_by_topic(topic):
-                if p.node_name == self.get_name():
-                    continue
-                gid = endpoint_gid_hex(p.endpoint_gid)
-                ns = p.node_namespace.rstrip("/")
+            for gid, who in writers_of(self, topic).items():
                 if gid not in seen or "_NODE_NAME_UNKNOWN_" in seen[gid]:  # named later
-                    seen[gid] = f"{ns}/{p.node_name} (gid {gid})"
+                    seen[gid] = who
             if seen:
                 self.writer.custom_data[f"tstbi.writers.{topic}"] = ", ".join(seen.values())
 

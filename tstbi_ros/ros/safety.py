@@ -59,6 +59,7 @@ from tstbi_ros.ros.convert import (
     indices_message,
     not_served_advisory,
     seconds,
+    stamp_age_s,
 )
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, RateLimitedLog, guarded
@@ -386,7 +387,7 @@ class SafetyNode(Node):
             ),
         )
         envelope = ""  # what the message says of itself, beyond the sample's values
-        age = 0.0 if self.lockstep else self._stamp_age_s(msg.header.stamp)
+        age = 0.0 if self.lockstep else stamp_age_s(self, msg.header.stamp)
         if age > self.cfg.fail_safe.response_timeout_s:
             envelope = f"header stamp {age:.2f} s old (stale)"
         elif msg.train_id != self.params["train_id"]:
@@ -412,11 +413,6 @@ class SafetyNode(Node):
         self._decide()
         if evaluated:  # after the decision: they name the advisory in force
             self._publish_indices(msg)
-
-    def _stamp_age_s(self, stamp) -> float:
-        """Age of a header stamp against this node's clock (one machine, or synchronised
-        clocks: a replayed bag's old stamps read as stale, as they should)."""
-        return self.get_clock().now().nanoseconds * 1e-9 - (stamp.sec + 1e-9 * stamp.nanosec)
 
     def _yield_to_simulator(self) -> None:
         """Hold the look-ahead's what-ifs while the simulator's responses lag the ground
@@ -451,7 +447,7 @@ class SafetyNode(Node):
                 sid,
                 int(msg.first_sample_index),
                 seconds(msg.first_sample_time),
-                None if self.lockstep else self._stamp_age_s(msg.header.stamp),
+                None if self.lockstep else stamp_age_s(self, msg.header.stamp),
             )
             if when:  # not used: the gap rule, the station not trusted for the hold
                 quality, detail = FOUND_INVALID_ON_RECEIPT, when
@@ -541,7 +537,7 @@ class SafetyNode(Node):
                 msg.chainage_m,
                 msg.speed_mps,
                 msg.model_time_s,
-                0.0 if self.lockstep else self._stamp_age_s(msg.header.stamp),
+                0.0 if self.lockstep else stamp_age_s(self, msg.header.stamp),
             )
             braking = None if problem else braking_of(msg)
             if not problem and braking != self._train_braking:

@@ -33,7 +33,7 @@ from tstbi_ros.model.simulation import DEFAULT_DT_S
 from tstbi_ros.model.train import build_consist
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.auth import MessageAuth
-from tstbi_ros.ros.convert import seconds
+from tstbi_ros.ros.convert import seconds, stamp_age_s
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.lockstep import Progress, between_nodes
@@ -195,10 +195,8 @@ class SimulatorNode(Node):
         return OK, "integrating on complete input", values
 
     def _on_train(self, msg: TrainState) -> None:
-        now = self.get_clock().now().nanoseconds * 1e-9
-        age = now - seconds(msg.header.stamp)
-        if self.params["lockstep"]:  # stamped with model time; applied at the step's end
-            age = 0.0
+        # lockstep: stamped with model time, applied at the step's end
+        age = 0.0 if self.params["lockstep"] else stamp_age_s(self, msg.header.stamp)
         problem = self.train_check.check(
             msg.train_id, msg.chainage_m, msg.speed_mps, msg.model_time_s, age
         )
@@ -223,9 +221,7 @@ class SimulatorNode(Node):
                 sid,
                 int(msg.first_sample_index),
                 seconds(msg.first_sample_time),
-                None
-                if self.params["lockstep"]
-                else self.get_clock().now().nanoseconds * 1e-9 - seconds(msg.header.stamp),
+                None if self.params["lockstep"] else stamp_age_s(self, msg.header.stamp),
             )
             if when:  # not used: the gap rule, the station not trusted for the hold
                 quality, detail = FOUND_INVALID_ON_RECEIPT, when

@@ -24,11 +24,18 @@ def endpoint_gid_hex(gid) -> str:
     return bytes(gid)[:16].hex()
 
 
+def writers_of(node, topic: str) -> dict[str, str]:
+    """The writers of ``topic`` the graph knows, but ``node``'s own: endpoint GID -> node
+    name and GID (the name reads ``_NODE_NAME_UNKNOWN_`` until discovery has it)."""
+    out = {}
+    for w in node.get_publishers_info_by_topic(topic):
+        if w.node_name == node.get_name() and w.node_namespace == node.get_namespace():
+            continue
+        gid = endpoint_gid_hex(w.endpoint_gid)
+        out[gid] = f"{w.node_namespace.rstrip('/')}/{w.node_name} (gid {gid})"
+    return out
+
+
 def describe_writers(node, topic: str) -> str:
     """Every writer of ``topic`` the graph knows: node name and endpoint GID."""
-    out = []
-    for w in node.get_publishers_info_by_topic(topic):
-        ns = w.node_namespace.rstrip("/")
-        gid = endpoint_gid_hex(w.endpoint_gid)
-        out.append(f"{ns}/{w.node_name} (gid {gid})")
-    return ", ".join(out) or "none in the graph"
+    return ", ".join(writers_of(node, topic).values()) or "none in the graph"

@@ -127,10 +127,12 @@ class AdvisoryPolicy:
         at = [c for c in conditions if c.hold_level == keep_level and keep_level > PROCEED]
         return self._advise(t_s, keep_level, at, False)
 
-    def acknowledge(self, sequence: int, subsided: bool, why_not: str, operator: str):
+    def acknowledge(
+        self, sequence: int, subsided: bool, why_not: str, operator: str, refused: str = ""
+    ):
         """(accepted, message, new advisory or None): release a latched STOP. ``why_not`` says
-        why the ground motion has not subsided; it is the whole refusal when it begins with
-        "refused:" (the driver's own reason, not the shaking's)."""
+        why the ground motion has not subsided; ``refused``, if given, is the driver's own
+        reason to refuse (the whole message)."""
         cur = self.current
         if not cur.latched:
             return False, f"no latched STOP (the advisory in force is {cur.level_name})", None
@@ -140,9 +142,9 @@ class AdvisoryPolicy:
                 f"sequence {sequence} is not the latched STOP's ({cur.sequence})",
                 None,
             )
+        if refused:
+            return False, refused, None
         if not subsided:
-            if why_not.startswith("refused: "):
-                return False, why_not.removeprefix("refused: "), None
             return False, f"the ground motion has not subsided: {why_not}", None
         self.current = replace(
             cur,

@@ -202,10 +202,12 @@ class Decider:
             return self.policy.acknowledge(
                 sequence,
                 False,
-                "refused: a second writer of ground motion was seen "
-                f"{since:.1f} s ago" + (f" ({which})" if which else "") + "; whether the "
-                f"ground has subsided is not known until {cfg_s:.0f} s without one",
+                "",
                 operator,
+                refused=f"a second writer of ground motion was seen {since:.1f} s ago"
+                + (f" ({which})" if which else "")
+                + f"; whether the ground has subsided is not known until {cfg_s:.0f} s "
+                "without one",
             )
         subsided, why = self.records.subsided(rel.quiet_window_s, rel.subsided_pga_mps2)
         return self.policy.acknowledge(sequence, subsided, why, operator)
