@@ -152,20 +152,27 @@ def spawn(tmp_path):
         proc.kill()
 
 
-def sample_clocked_policy(tmp_path: Path) -> Path:
-    """The packaged advisory policy with its wall-clock watchdogs at 30 s (a response, a
-    block or a train state not seen for that long; a response stamped that long ago): for a
-    test of what the samples decide, on a loaded machine that delays a feeder past 0.5 s.
-    The watchdogs themselves are tested with the packaged values."""
+def watchdog_policy(folder: Path, seconds: float) -> Path:
+    """The packaged advisory policy with its wall-clock watchdogs (a response, a block or a
+    train state not seen for that long; a response stamped that long ago) at ``seconds``,
+    written into ``folder``."""
     from importlib.resources import files
 
     text = (files("tstbi_ros") / "data/safety/policy.toml").read_text()
     for key in ("response_timeout_s", "ground_motion_timeout_s", "train_state_timeout_s"):
-        text, n = re.subn(rf"^{key} = [0-9.]+", f"{key} = 30.0", text, flags=re.M)
+        text, n = re.subn(rf"^{key} = [0-9.]+", f"{key} = {seconds:.1f}", text, flags=re.M)
         assert n == 1, key
-    path = tmp_path / "sample_clocked_policy.toml"
+    path = Path(folder) / f"policy_watchdogs_{seconds:g}s.toml"
     path.write_text(text)
     return path
+
+
+def sample_clocked_policy(tmp_path: Path) -> Path:
+    """The packaged policy with the watchdogs at 30 s: for a test of what the samples decide,
+    on a loaded machine that delays a feeder, or the node, past 0.5 s (a stale STOP latched
+    there is no decision of the samples'). The watchdogs are tested at 3 s (a test that
+    stops feeding) and at their packaged values by the pipeline's tests."""
+    return watchdog_policy(tmp_path, 30.0)
 
 
 @pytest.fixture

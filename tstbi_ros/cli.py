@@ -644,11 +644,24 @@ def _cmd_bags(ns: argparse.Namespace, extra: list[str]) -> int:
 
 
 def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
+    from tstbi_ros.datafiles import DataFileError
     from tstbi_ros.pipeline import run_pipeline
 
     if ns.speed <= 0 or (ns.pga is not None and ns.pga <= 0):
         print("tstbi pipeline: --speed and --pga must be > 0", file=sys.stderr)
         return EXIT_USAGE
+    safety_params: dict[str, str] = {}
+    if ns.no_instant_table:
+        safety_params["instant_table"] = "none"
+    if ns.policy is not None:
+        from tstbi_ros.safety.policy import load_policy
+
+        try:
+            load_policy(ns.policy)  # refused here, before any node starts
+        except DataFileError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_DATA
+        safety_params["policy_file"] = str(ns.policy.resolve())
     return run_pipeline(
         Path(ns.out),
         record=ns.record,
@@ -656,7 +669,7 @@ def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
         speed_kmh=ns.speed,
         open_loop=ns.open_loop,
         scenario_name=ns.scenario,
-        safety_params={"instant_table": "none"} if ns.no_instant_table else None,
+        safety_params=safety_params or None,
     )
 
 
@@ -972,6 +985,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--no-instant-table", action="store_true", help="the safety node without its PEM table"
+    )
+    p.add_argument(
+        "--policy",
+        type=Path,
+        help="advisory policy TOML for the safety node (default: the packaged policy.toml)",
     )
     p.add_argument("--out", required=True, help="output folder (bag, summary.json)")
     p.set_defaults(func=_cmd_pipeline)

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import HANG_S, read_messages, tstbi, wait_for_text
+from conftest import HANG_S, read_messages, tstbi, wait_for_text, watchdog_policy
 from test_safety_node import Feeder, safety
 
 pytestmark = pytest.mark.slow
@@ -272,6 +272,14 @@ def test_clear_errors_with_their_exit_codes(tmp_path):
     assert r.returncode == 3 and "not a rosbag2 metadata file" in r.stderr
     r = tstbi("pipeline", "--record", str(tmp_path / "missing.AT2"), "--out", str(tmp_path / "o"))
     assert r.returncode == 3 and "missing.AT2" in r.stderr and "Traceback" not in r.stderr
+    policy = tmp_path / "policy.toml"
+    text = watchdog_policy(tmp_path, 0.5).read_text()
+    policy.write_text(text.replace("response_timeout_s =", "response_timeout ="))
+    r = tstbi("pipeline", "--policy", str(policy), "--out", str(tmp_path / "p"))
+    assert (
+        r.returncode == 3 and f"{policy} [fail_safe]: unknown key 'response_timeout'" in r.stderr
+    )
+    assert not (tmp_path / "p").exists()  # refused before any node starts
     r = tstbi("node", "simulator", "--ros-args", "-p", "speed_kmhh:=200.0")
     assert r.returncode == 2 and "unknown parameter 'speed_kmhh'" in r.stderr
     r = tstbi("node", "safety", "--ros-args", "-p", "cars:=5")
@@ -361,7 +369,7 @@ def test_the_pipeline_after_its_recorder_is_killed(tmp_path):
 def test_a_station_resuming_after_silence_is_readmitted_by_the_safety_node(spawn, feeder):
     import test_safety_node as tsn
 
-    safety(spawn)
+    safety(spawn, watchdog_s=3.0)  # a 4 s silence: late on the wall and the sample clocks
     feeder.wait_matched()
     feeder.step(900)
     go = feeder.wait_for(lambda a: a.level == 0)

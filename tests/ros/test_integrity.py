@@ -9,7 +9,7 @@ import signal
 import time
 
 import pytest
-from conftest import sample_clocked_policy, wait_for_text
+from conftest import wait_for_text
 from test_faults import _alert
 from test_safety_node import Feeder, safety
 
@@ -80,7 +80,7 @@ def _ack(feeder, sequence, key=None, ring=None, replay_of=None):
     return feeder.call(client, req), req
 
 
-def test_a_rogue_writer_during_shaking_is_a_conflict_and_no_ack_is_accepted(spawn, keys, tmp_path):
+def test_a_rogue_writer_during_shaking_is_a_conflict_and_no_ack_is_accepted(spawn, keys):
     """Authenticated: the rogue's unsigned zeros, one block ahead, while the ground shakes at
     153 gal during an alert: STOP latched (ground_motion_conflict), /diagnostics ERROR naming
     the topic's writers, every acknowledgement refused - unsigned, forged (another key's
@@ -88,9 +88,7 @@ def test_a_rogue_writer_during_shaking_is_a_conflict_and_no_ack_is_accepted(spaw
     rogue has gone and the ground is quiet, the correctly tagged one is accepted."""
     feeder = Feeder("integrity_feeder", str(keys))
     try:
-        proc = safety(
-            spawn, f"keys_dir:={keys}", f"policy_file:={sample_clocked_policy(tmp_path)}"
-        )
+        proc = safety(spawn, f"keys_dir:={keys}")
         assert "authenticated: 5 keys" in proc.output()
         diags = _diagnostics(feeder)
         feeder.wait_matched()
@@ -141,13 +139,13 @@ def test_a_rogue_writer_during_shaking_is_a_conflict_and_no_ack_is_accepted(spaw
         feeder.close()
 
 
-def test_without_keys_a_second_writer_is_caught_by_its_blocks(spawn, tmp_path):
+def test_without_keys_a_second_writer_is_caught_by_its_blocks(spawn):
     """Unauthenticated (said in the log): the rogue's blocks for samples the real writer
     also sends differ, and the writer sequence goes back: a conflict, STOP during an alert,
     an acknowledgement refused while it is recent."""
     feeder = Feeder("integrity_feeder_nokeys")
     try:
-        proc = safety(spawn, f"policy_file:={sample_clocked_policy(tmp_path)}")
+        proc = safety(spawn)
         assert "unauthenticated (no keys_dir)" in proc.output()
         feeder.wait_matched()
         feeder.step(900)
@@ -166,13 +164,13 @@ def test_without_keys_a_second_writer_is_caught_by_its_blocks(spawn, tmp_path):
         feeder.close()
 
 
-def test_ground_motion_times_are_checked(spawn, tmp_path):
+def test_ground_motion_times_are_checked(spawn):
     """A block stamped 10 s ago, one stamped 10 s ahead, one whose first_sample_time is 10 s
     off its index: not used, the station named (CAUTION without an alert), never PROCEED."""
     feeder = Feeder("times_feeder")
     proc = None
     try:
-        proc = safety(spawn, f"policy_file:={sample_clocked_policy(tmp_path)}")
+        proc = safety(spawn)
         feeder.wait_matched()
         feeder.step(900)
         go = feeder.wait_for(lambda a: a.level == 0)
@@ -201,7 +199,7 @@ def test_ground_motion_times_are_checked(spawn, tmp_path):
         feeder.close()
 
 
-def test_a_block_far_ahead_and_a_huge_block_leave_the_model_on_the_others(spawn, tmp_path):
+def test_a_block_far_ahead_and_a_huge_block_leave_the_model_on_the_others(spawn):
     """The simulator: a block 100 s ahead for one station is a jump (its model time never
     runs ahead on zeros; the other stations' samples keep being integrated, the station is
     trusted again after the hold); a block of a million samples is malformed and dropped;

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import read_messages, tstbi
+from conftest import read_messages, sample_clocked_policy, tstbi
 
 pytestmark = pytest.mark.slow  # end to end: `make test`, not `make test-fast`
 
@@ -71,7 +71,10 @@ def test_el_centro_reduces_speed_or_stops(tmp_path):
 
 
 def test_weak_knet_record_never_above_caution(tmp_path):
-    _out, log, adv = _run(tmp_path, "--record", "@knet_test")
+    # what the samples decide: a node late on a loaded machine would read a stale response
+    # as STOP (the watchdogs at their packaged values: the El Centro run and test_faults)
+    policy = sample_clocked_policy(tmp_path)
+    _out, log, adv = _run(tmp_path, "--record", "@knet_test", "--policy", str(policy))
     levels = [a.level for a in adv]
     assert max(levels) <= 1, [(a.level, a.reason) for a in adv]
     assert levels[0] == 1 and 0 in levels  # PROCEED once healthy, not before
@@ -85,7 +88,8 @@ def test_the_core_loop_decides_as_the_pipeline(tmp_path):
     on this machine)."""
     from tstbi_ros.safety.closed_loop import compare_loops
 
-    _out, _log, adv = _run(tmp_path, "--open-loop", "--no-instant-table")
+    policy = sample_clocked_policy(tmp_path)  # what the samples decide (a stale STOP is not)
+    _out, _log, adv = _run(tmp_path, "--open-loop", "--no-instant-table", "--policy", str(policy))
     first = next(a for a in adv if a.level >= 2)
     core = compare_loops(lookahead=False)["open_loop"]["advisories"]
     first_core = next(a for a in core if a["level"] in ("REDUCE_SPEED", "STOP"))

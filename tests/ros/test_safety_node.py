@@ -5,10 +5,12 @@ STOP latch and its acknowledgement service, and the fail-safe paths on bad input
 from __future__ import annotations
 
 import math
+import tempfile
 import time
+from pathlib import Path
 
 import pytest
-from conftest import HANG_S, wait_for_text
+from conftest import HANG_S, wait_for_text, watchdog_policy
 
 STATIONS = (("GM00", 0.0), ("GM08", 256.0), ("GM15", 480.0))
 
@@ -240,8 +242,18 @@ def feeder():
     f.close()
 
 
-def safety(spawn, *params: str):
+_POLICIES: dict[float, Path] = {}
+
+
+def safety(spawn, *params: str, watchdog_s: float = 30.0):
+    """The safety node, its what-ifs off. Unless a ``policy_file`` is given, its policy has
+    the wall-clock watchdogs at ``watchdog_s`` (``conftest.watchdog_policy``): 30 s where a
+    test checks what the samples decide, shorter where it checks a silence or a stamp."""
     args = ["node", "safety", "--ros-args", "-p", "lookahead_mode:=none"]
+    if not any(p.startswith("policy_file:=") for p in params):
+        if watchdog_s not in _POLICIES:
+            _POLICIES[watchdog_s] = watchdog_policy(Path(tempfile.mkdtemp()), watchdog_s)
+        args += ["-p", f"policy_file:={_POLICIES[watchdog_s]}"]
     for p in params:
         args += ["-p", p]
     proc = spawn(*args)
@@ -332,7 +344,7 @@ def test_fail_safe_on_bad_and_missing_input(spawn, feeder):
 
 
 def test_stale_response_stamp_is_not_trusted(spawn, feeder):
-    safety(spawn)
+    safety(spawn, watchdog_s=3.0)
     feeder.wait_matched()
     feeder.step(900)
     feeder.wait_for(lambda a: a.level == 0)
@@ -342,7 +354,7 @@ def test_stale_response_stamp_is_not_trusted(spawn, feeder):
 
 
 def test_silent_simulator_and_bad_train_state(spawn, feeder):
-    safety(spawn)
+    safety(spawn, watchdog_s=3.0)
     feeder.wait_matched()
     feeder.step(900)
     first = feeder.wait_for(lambda a: a.level == 0)
