@@ -14,11 +14,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from tstbi_ros import jsonout
-
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_USAGE = 2
-EXIT_DATA = 3
+from tstbi_ros.exitcodes import EXIT_DATA, EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
 
 def _ros_args(params: dict) -> list[str]:
@@ -1058,6 +1054,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="", help="output folder")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_cmd_pem)
+
+    from tstbi_ros.commands import evaluate
+
+    evaluate.register(sub)
 
     p = sub.add_parser("demo", help="run the demo on its embedded default")
     p.add_argument("--out", default="out/demo", help="output folder")

@@ -22,7 +22,8 @@ prefilter = [0.02, 0.05, 0.8, 0.95]  # Hz, Hz, fraction of Nyquist, fraction of 
 length = "shortest"        # "strict" or "shortest" when components differ in length
 baseline = "mean"          # "mean", "linear", "none"
 highpass_hz = 0.05         # optional zero-phase high-pass
-scale_pga_g = 0.3          # optional: PGA of the component named by scale_component;
+scale_pga_g = 0.3          # optional (records and synthetic motions): PGA of the component
+                           # named by scale_component;
                            # or intensity_class = "VII" (Zhang et al. 2010 Table 3, each component)
 scale_component = "lateral"  # "lateral" (default: the cross-line y, as the papers scale),
                            # "max_horizontal" (larger of x, y) or "each" (x and y each)
@@ -150,15 +151,23 @@ def _reference_motion(
 ) -> StationMotion:
     kind = require(src, "kind", where, str)
     if kind == "synthetic":
-        return synthetic_motion(
+        motion = synthetic_motion(
             site=require(src, "site_class", where, str, default="II"),
             dbga_g=float(require(src, "dbga_g", where, default=0.15)),
             duration_s=float(require(src, "duration_s", where, positive=True, default=20.0)),
             dt_s=1.0 / rate_hz,
             seed=int(require(src, "seed", where, int, default=0)),
         )
-    if kind != "record":
+    elif kind == "record":
+        motion = _record_motion(src, where, rate_hz, azimuth, base_dir)
+    else:
         raise DataFileError(f"{where}: kind = {kind!r} is not 'record' or 'synthetic'")
+    return _scaled(motion, src, where)
+
+
+def _record_motion(
+    src: dict, where: str, rate_hz: float, azimuth: float, base_dir: Path
+) -> StationMotion:
     if ("record" in src) == ("files" in src):
         raise DataFileError(f"{where}: give exactly one of 'record' (embedded) or 'files'")
     if "record" in src:
@@ -191,7 +200,11 @@ def _reference_motion(
     length = require(src, "length", where, str, default="strict")
     if length not in ("strict", "shortest"):
         raise DataFileError(f"{where}: length = {length!r} is not 'strict' or 'shortest'")
-    motion = assemble_motion(comps, line_azimuth_deg=azimuth, length=length)
+    return assemble_motion(comps, line_azimuth_deg=azimuth, length=length)
+
+
+def _scaled(motion: StationMotion, src: dict, where: str) -> StationMotion:
+    """The motion scaled as [source] asks (scale_pga_g or intensity_class), or as it is."""
     if "scale_pga_g" in src and "intensity_class" in src:
         raise DataFileError(f"{where}: give scale_pga_g or intensity_class, not both")
     if ("scale_component" in src or "scale_vertical_pga_g" in src) and "scale_pga_g" not in src:

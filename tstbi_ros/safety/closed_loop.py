@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.control.braking import (
     BrakingParams,
     TrainControl,
@@ -36,7 +37,7 @@ from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.instant import InstantAdvice
 from tstbi_ros.safety.limits import LimitSet
-from tstbi_ros.safety.policy import STOP, PolicyConfig
+from tstbi_ros.safety.policy import PolicyConfig
 from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
     AlertSeen,
@@ -44,6 +45,16 @@ from tstbi_ros.safety.triggers import (
 )
 
 RESPONSE_EVERY = steps_per(RESPONSE_INTERVAL_S, DEFAULT_DT_S)  # the simulator node's rate
+
+
+@dataclass(frozen=True)
+class FixedOrder:
+    """An order the train takes up at model time ``t_s`` and keeps whatever is advised
+    after it: a fixed rule (emergency braking at an alert) or an oracle's action."""
+
+    t_s: float
+    level: AdvisoryLevel
+    target_mps: float = math.nan
 
 
 @dataclass
@@ -57,6 +68,11 @@ class ClosedLoopResult:
     crossed: bool = False  # the last axle left the bridge within the run
     t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     speed_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    start_m: float = math.nan  # the leading axle at model time 0
+    end_m: float = math.nan  # and at the end of the run
+    # the order the train was braking to at the end (a STOP or REDUCE_SPEED it still follows)
+    train_level: AdvisoryLevel = AdvisoryLevel.CAUTION
+    train_target_mps: float = math.nan
 
     @property
     def final_speed_mps(self) -> float:
@@ -78,6 +94,9 @@ def run_closed_loop(
     lookahead=None,
     brake_from_s: float = math.inf,
     instant: InstantAdvice | None = None,
+    order: FixedOrder | None = None,
+    follow_advice: bool = True,
+    still_after_s: float = math.inf,
 ) -> ClosedLoopResult:
     """One crossing under ``scenario`` (its first sample at model time 0) from ``start_m``
     at ``speed_mps``; ``braking.open_loop`` keeps the speed. ``lookahead``: a
@@ -85,10 +104,16 @@ def run_closed_loop(
     ``brake_from_s``: an oracle that orders emergency braking at this model time whatever
     the advisories (a bound on what any decision could achieve). ``instant``: the instant
     table; what it would answer is recorded at every search during an alert (here the
-    what-ifs answer at once, so its target never stands in an advisory)."""
+    what-ifs answer at once, so its target never stands in an advisory). ``order``: a fixed
+    order taken up at its time (``brake_from_s`` is one: STOP); ``follow_advice`` False: the
+    advisories are decided and recorded, never acted on. ``still_after_s``: the run ends once
+    the train stands still after this model time (the shaking over: nothing more happens)."""
     from tstbi_ros.model.engine import StreamingEngine
 
     braking = braking or default_braking()
+    if order is None and math.isfinite(brake_from_s):
+        order = FixedOrder(brake_from_s, AdvisoryLevel.STOP, 0.0)
+    ordered = False
     stations = [(st.station_id, st.chainage_m) for st in scenario.stations]
     fs = scenario.sample_rate_hz
     engine = StreamingEngine(
@@ -114,7 +139,7 @@ def run_closed_loop(
     )
     tail_offset = consist.axle_offsets_m[-1]
     bridge_end = s.bridge_end_m
-    result = ClosedLoopResult([decider.policy.current], {})
+    result = ClosedLoopResult([decider.policy.current], {}, start_m=start_m)
     ts, vs = [], []
     n_end = round(duration_s * fs)
     for b in blocks(scenario, max_samples=n_end + scenario.block_samples):
@@ -166,12 +191,14 @@ def run_closed_loop(
                 result.lookaheads.append((o.t_s, sample.speed_mps, found, tried))
                 decider.lookahead_result(found, tried, o.t_s)
             adv = decider.decide(o.t_s)
+            due = order is not None and o.t_s >= order.t_s
             if adv is not None:
                 result.advisories.append(adv)
-                if o.t_s < brake_from_s:
+                if follow_advice and not due:
                     train.advise(o.t_s, adv.level, adv.target_speed_mps)
-            if o.t_s >= brake_from_s and train.level != STOP:
-                train.advise(o.t_s, STOP, 0.0)
+            if order is not None and due and not ordered:
+                train.advise(o.t_s, order.level, order.target_mps)
+                ordered = True
             result.peak_ratios = {st.name: st.peak_ratio for st in decider.states}
             engine.set_train_speed(o.t_s, train.v)
             ts.append(o.t_s)
@@ -179,10 +206,14 @@ def run_closed_loop(
             if train.x + tail_offset > bridge_end + 5.0:  # the last axle has left the bridge
                 result.crossed = True
                 break
+            if train.v == 0.0 and o.t_s > still_after_s:
+                break
         else:
             continue
         break
     result.t_s, result.speed_mps = np.array(ts), np.array(vs)
+    result.end_m = train.x
+    result.train_level, result.train_target_mps = train.level, train.target
     return result
 
 

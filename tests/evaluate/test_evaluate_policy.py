@@ -1,0 +1,39 @@
+"""``tstbi evaluate policy --quick``: the machinery over the quick matrix (12 scenarios, every
+policy run by the closed loop), its outputs, and the headline: the model's advice is never
+unsafe where a possible decision was safe."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import tstbi
+
+pytestmark = pytest.mark.slow  # ~12 scenarios x 4 policies: `make test`, not `make test-fast`
+
+
+def test_the_quick_matrix_and_its_headline(tmp_path):
+    out = tmp_path / "ev"
+    r = tstbi("evaluate", "policy", "--quick", "--workers", "2", "--json", "--out", str(out))
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    summary = json.loads(r.stdout)
+    rows = json.loads((out / "scenarios.json").read_text())["scenarios"]
+    assert len(rows) == 12 and summary["overall"]["model"]["scenarios"] == 12
+    for row in rows:
+        p = row["policies"]
+        assert set(p) == {"none", "threshold", "model", "best"}
+        assert p["none"]["lost_time_s"] == pytest.approx(0.0, abs=1e-6)
+        assert not p["none"]["stopped"] and p["none"]["leave_speed_kmh"] == pytest.approx(300.0)
+        # the best in hindsight is at least as safe as line speed, and when line speed is
+        # safe it is line speed
+        if p["none"]["safe"]:
+            assert p["best"]["action"] == "line speed"
+        assert p["best"]["worst_ratio"] <= p["none"]["worst_ratio"] or p["best"]["safe"]
+        # the threshold stops at its alert where there is one, and never otherwise
+        assert p["threshold"]["stopped"] == (row["threshold_alert_s"] is not None)
+    by_w = summary["by_warning_s"]
+    assert set(by_w) == {"0", "10"}
+    assert summary["overall"]["model"]["avoidably_unsafe"] == 0, summary["overall"]
+    assert summary["goals"]["model_never_avoidably_unsafe"]["met"]
+    page = (out / "report.html").read_text()
+    assert "Decision quality" in page and page.count("data:image/png;base64,") == 4
