@@ -14,7 +14,8 @@ pytestmark = pytest.mark.slow  # ~12 scenarios x 4 policies: `make test`, not `m
 
 def test_the_quick_matrix_and_its_headline(tmp_path):
     out = tmp_path / "ev"
-    r = tstbi("evaluate", "policy", "--quick", "--workers", "2", "--json", "--out", str(out))
+    # one worker: the suite's own workers are the parallelism
+    r = tstbi("evaluate", "policy", "--quick", "--workers", "1", "--json", "--out", str(out))
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     summary = json.loads(r.stdout)
     rows = json.loads((out / "scenarios.json").read_text())["scenarios"]
@@ -32,7 +33,7 @@ def test_the_quick_matrix_and_its_headline(tmp_path):
         # the threshold stops at its alert where there is one, and never otherwise
         assert p["threshold"]["stopped"] == (row["threshold_alert_s"] is not None)
     by_w = summary["by_warning_s"]
-    assert set(by_w) == {"0", "10"}
+    assert set(by_w) == {"0", "5"}
     assert summary["overall"]["model"]["avoidably_unsafe"] == 0, summary["overall"]
     assert summary["goals"]["model_never_avoidably_unsafe"]["met"]
     page = (out / "report.html").read_text()

@@ -34,7 +34,7 @@ def test_the_packaged_matrix_is_the_issues_default():
     assert len(quick.scenarios()) == 12
     # the longest approach first: a pool starts on the slowest cells
     first = quick.scenarios()[0]
-    assert first.warning_s == 10.0
+    assert first.warning_s == 5.0
 
 
 def test_a_matrix_file_overrides_and_its_errors_name_file_table_and_key(tmp_path):
@@ -174,10 +174,10 @@ def test_a_cell_puts_its_warning_station_up_the_line():
             first_any, first_accel = alert_times(sc, 0.40)
             quiet = quiet_after_s(sc, 0.1)
             start = crossing_setup(sc, key.speed_kmh).start_m
-            if key.warning_s == 10.0:
-                assert ids[0] == "EW30" and sc.stations[0].chainage_m == -30_000.0
-                assert start == pytest.approx(-5.0 - 300 / 3.6 * 10.0)
-                # the up-line station alerts within the first seconds of its motion, ~10 s
+            if key.warning_s == 5.0:
+                assert ids[0] == "EW15" and sc.stations[0].chainage_m == -15_000.0
+                assert start == pytest.approx(-5.0 - 300 / 3.6 * 5.0)
+                # the up-line station alerts within the first seconds of its motion, ~5 s
                 # before the motion reaches the bridge
                 assert first_any < 3.0 and first_any <= first_accel < 5.0
             else:

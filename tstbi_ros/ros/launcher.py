@@ -5,10 +5,12 @@ process group; its output is forwarded line by line with a ``[name]`` prefix. SI
 to the launcher stops every node (SIGINT, then SIGTERM, then SIGKILL after the stop timeout).
 A node that fails (non-zero exit, killed) ends the launch and the launcher exits 1 naming it,
 after the fail-safe path has run: the safety node and the recorders stay up until the safety
-node has published its advisory for the loss (its next ``ADVISORY`` line, at most
-``FAILSAFE_WAIT_S``) and the recorders have had ``RECORD_GRACE_S`` to store it; then the rest
-is stopped. When the safety node itself dies, the train nodes and the recorders stay up
-until each train node has taken the loss of its advisory writer as STOP (its liveliness, a
+node has published its advisory for the loss (its ``ADVISORY`` line that names the lost
+input - a silent simulator, ground-motion or train node -, at most ``FAILSAFE_WAIT_S``; not
+awaited where a latched STOP is in force already or the safety node does not read the lost
+node) and the recorders have had ``RECORD_GRACE_S`` to store it; then the rest is stopped.
+When the safety node itself dies, the train nodes and the recorders stay up until each train
+node has taken the loss of its advisory writer as STOP (its liveliness, a
 1 s lease: at most ``TRAIN_STOP_WAIT_S``) and the recorders have held ``BRAKING_RECORD_S``
 of its braking TrainStates. A dead recorder's bag is reindexed. ``failure`` says which node,
 how and when (and why, where its output said: "no space left on device"). A node that
@@ -33,8 +35,16 @@ from tstbi_ros.ros.launch_config import LaunchConfig, NodeSpec
 
 EXIT_OK = 0
 EXIT_NODE_FAILED = 1
-FAILSAFE_WAIT_S = 1.2  # the safety node's silence rules fire after 0.5 s (+ its 50 ms watchdog)
-RECORD_GRACE_S = 0.3  # for the recorders to receive and store that advisory
+# the safety node's silence rules fire after 0.5 s (+ its 50 ms watchdog); on a loaded
+# machine later: the wait ends as soon as its advisory for the loss is out
+FAILSAFE_WAIT_S = 5.0
+RECORD_GRACE_S = 1.0  # for the recorders to receive and store that advisory
+# what the safety node's advisory for the loss of a node it reads says (safety/triggers.py)
+LOSS_WORDS = {
+    "simulator": "no TrainResponse for",
+    "ground_motion": "no GroundMotion for",
+    "train": "no TrainState for",
+}
 TRAIN_STOP_WAIT_S = 3.0  # the advisory writer's lease (1 s) and the train's own check
 BRAKING_RECORD_S = 1.5  # the brake delay (0.5 s) and a second of braking, recorded
 TRAIN_STOP_LINE = "advisory publisher is lost"  # the train node's words for it
@@ -118,6 +128,7 @@ class Launcher:
         self.stop_times: dict[str, float] = {}  # node -> seconds from its stop signal to exit
         self._t0 = time.monotonic()
         self._advisory_at = -1.0  # monotonic time of the safety node's latest ADVISORY line
+        self._advisory_line = ""  # and the line
         self._train_stop_at = -1.0  # monotonic time a train node took its safety node's loss
         self._no_space: set[str] = set()  # nodes whose output said ENOSPC
 
@@ -129,6 +140,7 @@ class Launcher:
     def _forward(self, name: str, stream, kind: str = "") -> None:
         for line in iter(stream.readline, ""):
             if kind == "safety" and "ADVISORY #" in line:
+                self._advisory_line = line
                 self._advisory_at = time.monotonic()
             if kind == "train" and TRAIN_STOP_LINE in line:
                 self._train_stop_at = time.monotonic()
@@ -232,18 +244,31 @@ class Launcher:
         safety = [c for c in self.children if c.spec.kind == "safety" and c is not dead]
         if not safety or any(c.process.poll() is not None for c in safety):
             return
+        words = LOSS_WORDS.get(dead.spec.kind)
+        if words is None:  # the safety node does not read it: nothing of its to wait for
+            time.sleep(RECORD_GRACE_S)
+            return
         deadline = died + FAILSAFE_WAIT_S
-        while time.monotonic() < deadline and self._advisory_at < died:
+        found = stands = False
+        while time.monotonic() < deadline:
+            at, line = self._advisory_at, self._advisory_line
+            # an advisory decided before the loss may still come out after it: the one for
+            # the loss names it; a latched STOP already in force cannot rise further
+            found = at >= died and words in line
+            stands = "STOP" in line and "(latched)" in line and words not in line
+            if found or stands:
+                break
             time.sleep(0.01)
-        if self._advisory_at >= died:
+        if found:
             self._print(
                 f"[launch] the safety node published its advisory "
                 f"{self._advisory_at - died:.2f} s after the loss of {dead.spec.name}"
             )
         else:
             self._print(
-                f"[launch] no new advisory within {FAILSAFE_WAIT_S:g} s of the loss of "
-                f"{dead.spec.name} (the advisory in force stands)"
+                f"[launch] no new advisory for the loss of {dead.spec.name} "
+                + ("(a latched STOP is in force)" if stands else f"within {FAILSAFE_WAIT_S:g} s")
+                + "; the advisory in force stands"
             )
         time.sleep(RECORD_GRACE_S)
 
