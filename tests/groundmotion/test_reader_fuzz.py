@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import obspy
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from tstbi_ros.datafiles import DataFileError
@@ -114,6 +114,7 @@ def test_a_mutated_record_is_read_or_refused_naming_the_file(samples, tmp_path, 
 @pytest.mark.parametrize("suffix", [".AT2", ".knet", ".csv", ".mseed", ".sac", ".bin"])
 @SETTINGS
 @given(data=st.binary(max_size=4096))
+@example(data=b";")  # a row of separators only (found by this test)
 def test_random_bytes_are_read_or_refused_naming_the_file(tmp_path, suffix, data):
     path = tmp_path / f"random{suffix}"
     path.write_bytes(data)

@@ -193,6 +193,9 @@ def test_train_brakes_when_the_safety_node_is_killed(spawn, feeder):
     feeder.until(lambda: sub.get_publisher_count() >= 1, "the train's TrainState")
     feeder.step(400)
     feeder.until(lambda: states, "a TrainState")
+    # the train has the safety node's advisory (its writer matched and alive): only then
+    # can its liveliness be lost (a writer killed before the match is never seen at all)
+    feeder.until(lambda: "advisory #" in train.output(), "the train's first advisory")
     proc.kill()  # SIGKILL: no goodbye, only the liveliness lease (1 s) tells
     end = time.monotonic() + HANG_S
     while "advisory publisher is lost" not in train.output() and time.monotonic() < end:

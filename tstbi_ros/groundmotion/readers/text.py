@@ -40,6 +40,8 @@ def read_text(
         if not line or line.startswith("#"):
             continue
         tokens = [t for t in re.split(r"[,;\s]+", line) if t]
+        if not tokens:  # separators only: an empty row
+            continue
         if not times and not accs and not _is_number(tokens[0]):
             m = _UNIT_IN_HEADER.search(line)
             header_unit = m.group(1) if m else None
