@@ -12,10 +12,16 @@ from conftest import tstbi
 pytestmark = pytest.mark.slow  # ~12 scenarios x 4 policies: `make test`, not `make test-fast`
 
 
+# ~300 s here on a quiet machine beside the suite's other workers, ~520 s beside a CPU-bound
+# process: its hang guards are 10 x that
+@pytest.mark.timeout(3600)
 def test_the_quick_matrix_and_its_headline(tmp_path):
     out = tmp_path / "ev"
     # one worker: the suite's own workers are the parallelism
-    r = tstbi("evaluate", "policy", "--quick", "--workers", "1", "--json", "--out", str(out))
+    r = tstbi(
+        "evaluate", "policy", "--quick", "--workers", "1", "--json", "--out", str(out),
+        timeout=3000.0,
+    )  # fmt: skip
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     summary = json.loads(r.stdout)
     rows = json.loads((out / "scenarios.json").read_text())["scenarios"]
