@@ -311,13 +311,18 @@ def _row(a: dict) -> str:
     )
 
 
-def _html(bag: Path, rec: RunRecord, sentences: list[str], images: list[Path]) -> str:
-    rows = "".join(_row(a) for a in rec.advisories)
-    figs = "".join(
+def embedded_figures(images: list[Path]) -> str:
+    """PNG files as HTML figures with the images inside the page (base64)."""
+    return "".join(
         f'<figure><img alt="{p.stem}" src="data:image/png;base64,'
         f'{base64.b64encode(p.read_bytes()).decode()}"></figure>'
         for p in images
     )
+
+
+def _html(bag: Path, rec: RunRecord, sentences: list[str], images: list[Path]) -> str:
+    rows = "".join(_row(a) for a in rec.advisories)
+    figs = embedded_figures(images)
     verdict_html = "".join(f"<li>{html.escape(s)}</li>" for s in sentences)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>tstbi_ros run: {html.escape(bag.name)}</title>

@@ -5,7 +5,6 @@ its images embedded."""
 
 from __future__ import annotations
 
-import base64
 import html
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import numpy as np
 from tstbi_ros.evaluate.matrix import Matrix
 from tstbi_ros.evaluate.policies import POLICIES
 from tstbi_ros.evaluate.summary import format_table
+from tstbi_ros.report import embedded_figures
 
 
 def _heat_maps(out: Path, matrix: Matrix, rows: list[dict]) -> list[Path]:
@@ -72,11 +72,7 @@ def _heat_maps(out: Path, matrix: Matrix, rows: list[dict]) -> list[Path]:
 
 def write_report(out: Path, matrix: Matrix, rows: list[dict], summary: dict, meta: dict) -> Path:
     images = _heat_maps(out, matrix, rows)
-    figures = "".join(
-        f'<figure><img alt="{p.stem}" src="data:image/png;base64,'
-        f'{base64.b64encode(p.read_bytes()).decode()}"></figure>'
-        for p in images
-    )
+    figures = embedded_figures(images)
     lt = matrix.lost_time
     page = out / "report.html"
     page.write_text(
