@@ -175,7 +175,13 @@ def test_simulator_death_under_the_pipeline_ends_fail_safe_recorded(tmp_path):
     assert "RUN FAILED: simulator (node simulator" in log
     adv = read_messages(out / "bag", "/speed_advisory")
     assert adv[-1].level == 3 and adv[-1].latched, [(a.level, a.reason) for a in adv]
-    assert any("no TrainResponse for" in a.reason for a in adv), [a.reason for a in adv]
+    # the STOP names the lost input: the simulator's responses, or, on a loaded machine, the
+    # ground motion whose watchdog (packaged 0.5 s) lapsed first; a latched STOP stays in
+    # force with its first reason
+    first_stop = next(a for a in adv if a.level == 3 and a.latched)
+    assert any(w in first_stop.reason for w in ("no TrainResponse for", "no GroundMotion for")), [
+        a.reason for a in adv
+    ]
 
 
 def test_train_brakes_when_the_safety_node_is_killed(spawn, feeder):
@@ -188,11 +194,16 @@ def test_train_brakes_when_the_safety_node_is_killed(spawn, feeder):
     train = spawn("node", "train")
     wait_for_text(train, "braking")
     feeder.wait_matched()
+    # both readers of the responses matched (the safety node's alone satisfies wait_matched):
+    # the train advances its model time on them, and publishes TrainState as it does
+    feeder.until(lambda: feeder.resp.get_subscription_count() >= 2, "the train's responses")
     states = []
     sub = feeder.node.create_subscription(feeder.TrainState, "/train_state", states.append, 100)
     feeder.until(lambda: sub.get_publisher_count() >= 1, "the train's TrainState")
-    feeder.step(400)
-    feeder.until(lambda: states, "a TrainState")
+    end = time.monotonic() + HANG_S
+    while not states and time.monotonic() < end:
+        feeder.step(20)
+    assert states, "no TrainState from the train"
     # the train has the safety node's advisory (its writer matched and alive): only then
     # can its liveliness be lost (a writer killed before the match is never seen at all)
     feeder.until(lambda: "advisory #" in train.output(), "the train's first advisory")
