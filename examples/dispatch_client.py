@@ -30,6 +30,7 @@ import os
 import sys
 import time
 
+SERVICE_WAIT_S = 5.0  # say once when the safety node's service is not there after this long
 LEVELS = {0: "PROCEED", 1: "CAUTION", 2: "REDUCE_SPEED", 3: "STOP"}
 
 
@@ -97,7 +98,14 @@ def main(argv: list[str] | None = None) -> int:
         liveliness=LivelinessPolicy.AUTOMATIC,
         liveliness_lease_duration=Duration(seconds=1.0),
     )
-    state = {"stop": None, "stop_seen_at": math.nan, "next_ack": math.nan, "released": False}
+    state = {
+        "stop": None,
+        "stop_seen_at": math.nan,
+        "next_ack": math.nan,
+        "released": False,
+        "alive": False,  # a live advisory publisher was seen
+        "lost": False,  # ... and then none was left
+    }
 
     def on_advisory(a) -> None:
         bad = auth.problem(a, expected=f"safety:{args.train}", channel=args.topic)
@@ -113,7 +121,10 @@ def main(argv: list[str] | None = None) -> int:
             state["stop"] = None
 
     def on_liveliness(info) -> None:
-        if info.alive_count == 0:
+        if info.alive_count > 0:
+            state["alive"] = True
+        elif state["alive"]:
+            state["lost"] = True
             emit("safety_node_lost", note="no live advisory publisher: treat as STOP")
 
     node.create_subscription(
@@ -133,16 +144,20 @@ def main(argv: list[str] | None = None) -> int:
             rclpy.spin_once(node, timeout_sec=0.02)
         return future.result() if future.done() else None
 
-    end = time.monotonic() + args.timeout
-    if get.wait_for_service(timeout_sec=args.timeout):
-        got = call(get, GetAdvisory.Request())
-        if got is not None:
-            emit("in_force", valid=bool(got.valid), **advisory_fields(got.advisory))
-    else:
-        emit("no_service", service=f"{args.node}/get_advisory")
+    start = time.monotonic()
+    end = start + args.timeout
+    asked, said_no_service = False, False
     try:
-        while time.monotonic() < end:
+        while time.monotonic() < end and not state["lost"]:
             rclpy.spin_once(node, timeout_sec=0.05)
+            if not asked and get.service_is_ready():
+                asked = True
+                got = call(get, GetAdvisory.Request())
+                if got is not None:
+                    emit("in_force", valid=bool(got.valid), **advisory_fields(got.advisory))
+            elif not asked and not said_no_service and time.monotonic() - start > SERVICE_WAIT_S:
+                said_no_service = True  # (a replayed bag has advisories and no service)
+                emit("no_service", service=f"{args.node}/get_advisory")
             if state["stop"] is not None and time.monotonic() >= state["next_ack"]:
                 sequence = state["stop"]
                 request = AcknowledgeStop.Request(operator_id=args.operator, sequence=sequence)
@@ -170,6 +185,12 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    if state["lost"]:
+        print(
+            f"error: the safety node is gone (no live writer on {args.topic}): treat as STOP",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

@@ -9,10 +9,11 @@ import signal
 import time
 
 import pytest
-from conftest import HANG_S, tstbi, wait_for_text, wait_until
+from conftest import HANG_S, REPO, read_messages, tstbi, wait_for_text, wait_until
 from rosbags.highlevel import AnyReader
 
 TOPICS4 = "[/rate/a, /rate/b, /rate/c, /rate/d]"
+REPO_BAGS = REPO / "bags"
 
 
 def source(spawn, *params: str):
@@ -288,3 +289,116 @@ def test_recorder_stopped_with_messages_queued_writes_them(tmp_path):
             for _, _, raw in reader.messages(connections=[conn])
         ]
     assert got == list(range(300))
+
+
+def _dispatch_client(tmp_path, timeout_s: float):
+    """examples/dispatch_client.py in the background: (process, its JSON-lines log)."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    log = tmp_path / "client.jsonl"
+    out = open(log, "w")  # noqa: SIM115 (closed with the process by the caller's wait)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            str(REPO / "examples" / "dispatch_client.py"),
+            "--timeout",
+            str(timeout_s),
+        ],
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        cwd=REPO,
+    )
+    return proc, log
+
+
+def _client_advisories(log) -> list[dict]:
+    events = [json.loads(ln) for ln in log.read_text().splitlines() if ln.startswith("{")]
+    return [e for e in events if e["event"] == "advisory"]
+
+
+def test_a_dispatch_client_hears_every_advisory_of_a_replayed_bag(tmp_path, spawn):
+    """A blessed bag (recorded before the lease was stored: its /speed_advisory profile says
+    an infinite lease) replays with the live writer's 1 s lease, said in the log; the dispatch
+    client, asking for that lease, gets every advisory in order, and on the player's end
+    reports the writer gone and exits 1."""
+    from tstbi_ros.bag.reader import BagReader
+
+    bag = REPO_BAGS / "elcentro_0.3g"
+    stored = BagReader(bag).topics["/speed_advisory"].offered_qos_profiles[0]
+    assert stored["liveliness_lease_duration"]["sec"] > 10**9  # infinite: the old recorder's
+    client, log = _dispatch_client(tmp_path, HANG_S)
+    try:
+        play = spawn("play", str(bag), "--topics", "/speed_advisory", *PLAY_WAITS)
+        assert play.p.wait(HANG_S) == 0, play.output()
+        assert client.wait(HANG_S) == 1, log.read_text()
+    finally:
+        if client.poll() is None:
+            client.kill()
+    assert "liveliness_lease_duration recorded infinite where the live writers offer 1 s" in (
+        play.output()
+    )
+    played = [m.sequence for m in read_messages(bag, "/speed_advisory")]
+    heard = [a["sequence"] for a in _client_advisories(log)]
+    assert heard == played and len(played) >= 2, (heard, played)
+    assert "the safety node is gone" in log.read_text()
+
+
+def test_the_recorder_stores_every_offered_qos_field_and_the_player_offers_them(tmp_path, spawn):
+    """A writer with the safety node's QoS and a 5 s deadline: the bag's
+    offered_qos_profiles hold the 1 s lease and the deadline as rosbag2 writes them; played
+    back, the same profile is offered (no field left to a default) and the client hears all."""
+    import rclpy
+    from rclpy.duration import Duration
+    from tstbi_msgs.msg import SpeedAdvisory
+
+    from tstbi_ros.bag.reader import BagReader
+    from tstbi_ros.ros.qos import ADVISORY_QOS
+
+    bag = tmp_path / "bag"
+    rec = spawn("record", "-o", str(bag), "/speed_advisory")
+    wait_for_text(rec, "recording")
+    if not rclpy.ok():
+        rclpy.init()
+    node = rclpy.create_node("qos_writer")
+    qos = ADVISORY_QOS
+    qos = type(qos)(
+        history=qos.history,
+        depth=qos.depth,
+        reliability=qos.reliability,
+        durability=qos.durability,
+        liveliness=qos.liveliness,
+        liveliness_lease_duration=qos.liveliness_lease_duration,
+        deadline=Duration(seconds=5.0),
+    )
+    pub = node.create_publisher(SpeedAdvisory, "/speed_advisory", qos)
+    try:
+        wait_until(lambda: pub.get_subscription_count() >= 1, "the recorder's subscription")
+        for k in range(4):
+            pub.publish(SpeedAdvisory(train_id="T1", sequence=k, level=min(k, 3)))
+            rclpy.spin_once(node, timeout_sec=0.1)
+        end = time.monotonic() + 1.0  # (the recorder writes what it has taken on SIGINT)
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        rec.p.send_signal(signal.SIGINT)
+        rec.p.wait(HANG_S)
+        node.destroy_node()
+    assert [m.sequence for m in read_messages(bag, "/speed_advisory")] == [0, 1, 2, 3]
+    profile = BagReader(bag).topics["/speed_advisory"].offered_qos_profiles[0]
+    assert profile["liveliness"] == "automatic"
+    assert profile["liveliness_lease_duration"] == {"sec": 1, "nsec": 0}, profile
+    assert profile["deadline"] == {"sec": 5, "nsec": 0}, profile
+    assert profile["durability"] == "transient_local" and profile["reliability"] == "reliable"
+    client, log = _dispatch_client(tmp_path, HANG_S)
+    try:
+        play = spawn("play", str(bag), *PLAY_WAITS)
+        assert play.p.wait(HANG_S) == 0, play.output()
+        client.wait(HANG_S)
+    finally:
+        if client.poll() is None:
+            client.kill()
+    assert "QoS" not in play.output(), play.output()
+    assert [a["sequence"] for a in _client_advisories(log)] == [0, 1, 2, 3], log.read_text()

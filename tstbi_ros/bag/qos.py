@@ -17,18 +17,49 @@ INFINITE = {"sec": 9223372036, "nsec": 854775807}
 QosDict = dict[str, Any]
 
 
+LIVELINESS = ("automatic", "manual_by_topic", "system_default")
+DURATION_FIELDS = ("deadline", "lifespan", "liveliness_lease_duration")
+
+
+def duration_dict(seconds: float | None) -> dict[str, int]:
+    """rosbag2's ``{sec, nsec}`` of a duration in seconds; ``None`` (or inf) is rmw's infinite."""
+    if seconds is None or seconds == float("inf"):
+        return dict(INFINITE)
+    if not seconds >= 0.0:
+        raise ValueError(f"QoS duration {seconds!r} s is not a duration >= 0 s")
+    ns = round(seconds * 1e9)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def duration_seconds(value: Any) -> float | None:
+    """Seconds of a stored ``{sec, nsec}``; ``None`` for rmw's infinite (or a default 0/0,
+    which rmw also reads as "not set")."""
+    if not isinstance(value, dict):
+        raise ValueError(f"QoS duration {value!r} is not a mapping of sec and nsec")
+    sec, nsec = int(value.get("sec", 0)), int(value.get("nsec", 0))
+    if (sec, nsec) == (INFINITE["sec"], INFINITE["nsec"]) or (sec, nsec) == (0, 0):
+        return None
+    return sec + nsec * 1e-9
+
+
 def qos_dict(
     *,
     reliability: str = "reliable",
     durability: str = "volatile",
     history: str = "keep_last",
     depth: int = 10,
+    deadline_s: float | None = None,
+    lifespan_s: float | None = None,
+    liveliness: str = "automatic",
+    liveliness_lease_s: float | None = None,
 ) -> QosDict:
-    """One offered QoS profile in rosbag2's form; durations infinite (the rmw default)."""
+    """One offered QoS profile in rosbag2's form, every field; a duration of ``None`` is
+    infinite (the rmw default)."""
     for key, value, allowed in (
         ("reliability", reliability, ("reliable", "best_effort", "system_default")),
         ("durability", durability, ("volatile", "transient_local", "system_default")),
         ("history", history, ("keep_last", "keep_all", "system_default")),
+        ("liveliness", liveliness, LIVELINESS),
     ):
         if value not in allowed:
             raise ValueError(f"QoS {key} {value!r} is not one of {allowed}")
@@ -37,10 +68,10 @@ def qos_dict(
         "depth": int(depth),
         "reliability": reliability,
         "durability": durability,
-        "deadline": dict(INFINITE),
-        "lifespan": dict(INFINITE),
-        "liveliness": "automatic",
-        "liveliness_lease_duration": dict(INFINITE),
+        "deadline": duration_dict(deadline_s),
+        "lifespan": duration_dict(lifespan_s),
+        "liveliness": liveliness,
+        "liveliness_lease_duration": duration_dict(liveliness_lease_s),
         "avoid_ros_namespace_conventions": False,
     }
 

@@ -119,7 +119,9 @@ class PlayerNode(StreamWorker, Node):
         for name in wanted:
             info = self.reader.topics[name]
             stored = info.offered_qos_profiles[0] if info.offered_qos_profiles else {}
-            profile: QoSProfile = rqos.from_dict(stored, depth=self.params["depth"])
+            profile, notes = rqos.from_dict(stored, depth=self.params["depth"], topic=name)
+            for note in notes:
+                self.get_logger().info(f"{self.reader.path}: {name}: QoS {note}")
             if self.params["fast"]:
                 profile.reliability = ReliabilityPolicy.RELIABLE
             self.publishers_by_topic[name] = self.create_publisher(
