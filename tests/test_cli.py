@@ -207,3 +207,41 @@ def test_bags_list_names_every_suite_bag_and_make_refuses_an_unknown_one():
         assert name in r.stdout
     r = tstbi("bags", "make", "no_such_bag")
     assert r.returncode == 2 and "no bag no_such_bag" in r.stderr
+
+
+def _walk(parser, path=()):
+    """(command path, action) for every argument of every (sub)command."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _walk(sub, (*path, name))
+        else:
+            yield path, action
+
+
+def test_every_argument_has_help_and_pga_says_lateral():
+    from tstbi_ros.cli import build_parser
+
+    bare = [
+        (" ".join(p), a.dest) for p, a in _walk(build_parser()) if not a.help and a.dest != "help"
+    ]
+    assert not bare, bare
+    pga = [a.help for p, a in _walk(build_parser()) if "--pga" in a.option_strings]
+    assert pga and all("lateral" in h for h in pga), pga
+
+
+def test_node_help_lists_the_parameters_with_type_default_and_unit():
+    from tstbi_ros.ros.nodes import NODE_KINDS, node_class
+
+    for kind in ("ground_motion", "safety", "train"):
+        text = tstbi("node", kind, "--help", check=True).stdout
+        rows = {ln.split()[0]: ln.split() for ln in text.splitlines() if ln.strip()}
+        for spec in node_class(kind).PARAMETERS:
+            assert spec.name in rows, (kind, spec.name)
+        assert kind in NODE_KINDS
+    text = tstbi("node", "ground_motion", "--help", check=True).stdout
+    (row,) = [ln for ln in text.splitlines() if ln.startswith("wait_for_subscribers_s ")]
+    assert row.split()[1:4] == ["double", "5.0", "s"], row
+    assert tstbi("node", "nosuch", "--help").returncode == 2

@@ -27,6 +27,21 @@ def _ros_args(params: dict) -> list[str]:
 def _cmd_node(ns: argparse.Namespace, extra: list[str]) -> int:
     from tstbi_ros.ros.nodes import NODE_KINDS, run_node
 
+    if ns.help:
+        if not ns.name:
+            ns.print_help()
+            return EXIT_OK
+        from tstbi_ros.ros.nodes import node_class
+        from tstbi_ros.ros.params import describe_parameters
+
+        if ns.name not in NODE_KINDS:
+            print(f"error: no node {ns.name!r}; nodes: {', '.join(sorted(NODE_KINDS))}")
+            return EXIT_USAGE
+        cls = node_class(ns.name)
+        print(f"tstbi node {ns.name} --ros-args -p NAME:=VALUE ...\n")
+        print(((cls.__module__ and sys.modules[cls.__module__].__doc__) or "").strip() + "\n")
+        print(describe_parameters(cls.PARAMETERS))
+        return EXIT_OK
     if ns.list or not ns.name:
         print("\n".join(sorted(NODE_KINDS)))
         return EXIT_OK if ns.list else EXIT_USAGE
@@ -797,13 +812,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("node", help="run one node: tstbi node NAME --ros-args -p key:=value")
-    p.add_argument("name", nargs="?")
+    p = sub.add_parser(
+        "node", help="run one node: tstbi node NAME --ros-args -p key:=value", add_help=False
+    )
+    p.add_argument("name", nargs="?", help="the node kind (--list names them)")
     p.add_argument("--list", action="store_true", help="list the nodes")
-    p.set_defaults(func=_cmd_node)
+    p.add_argument(
+        "-h", "--help", action="store_true", help="this help; with NAME: the node's parameters"
+    )
+    p.set_defaults(func=_cmd_node, print_help=p.print_help)
 
     p = sub.add_parser("launch", help="start the nodes of a launch file")
-    p.add_argument("config", type=Path)
+    p.add_argument("config", type=Path, help="launch file (TOML): the nodes and their parameters")
     p.add_argument(
         "--single-process", action="store_true", help="all nodes in one process and one executor"
     )
@@ -816,13 +836,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_record)
 
     p = sub.add_parser("play", help="republish a bag")
-    p.add_argument("bag", type=Path)
+    p.add_argument("bag", type=Path, help="bag folder (rosbag2 layout) or .mcap file")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--rate", type=float, default=1.0, help="speed factor")
     group.add_argument(
         "--fast", action="store_true", help="as fast as subscribers acknowledge, losing none"
     )
-    p.add_argument("--topics", nargs="+")
+    p.add_argument("--topics", nargs="+", help="play only these topics (default: all)")
     p.add_argument(
         "--allow-truncated", action="store_true", help="play what a truncated bag still holds"
     )
@@ -847,17 +867,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bag", help="inspect or repair bags")
     bag_sub = p.add_subparsers(dest="bag_command", required=True)
     q = bag_sub.add_parser("info", help="topics, types, counts, duration, start/end")
-    q.add_argument("bag", type=Path)
-    q.add_argument("--json", action="store_true")
+    q.add_argument("bag", type=Path, help="bag folder (rosbag2 layout) or .mcap file")
+    q.add_argument("--json", action="store_true", help="as one JSON object")
     q = bag_sub.add_parser("reindex", help="rebuild summary and metadata of a crashed bag")
-    q.add_argument("bag", type=Path)
+    q.add_argument("bag", type=Path, help="bag folder whose MCAP file lost its summary")
     p.set_defaults(func=_cmd_bag)
 
     p = sub.add_parser(
         "report",
         help="a run report: PNG plots and one self-contained HTML page from a bag",
     )
-    p.add_argument("bag", type=Path)
+    p.add_argument("bag", type=Path, help="a run's bag folder")
     p.add_argument("-o", "--output", type=Path, required=True, help="folder to write into")
     p.set_defaults(func=_cmd_report)
 
@@ -866,7 +886,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a regression bag's inputs through the nodes in lockstep and compare "
         "(--check) or rewrite (--bless) its outputs",
     )
-    p.add_argument("bag", type=Path)
+    p.add_argument("bag", type=Path, help="regression bag folder (its inputs and outputs)")
     mode = p.add_mutually_exclusive_group(required=True)
     mode.add_argument("--check", action="store_true", help="compare with the recorded outputs")
     mode.add_argument("--bless", action="store_true", help="rewrite the bag's outputs")
@@ -884,10 +904,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bags", help="the regression suite of bags/suite.toml")
     bags_sub = p.add_subparsers(dest="bags_command", required=True)
     q = bags_sub.add_parser("list", help="the suite's bags and what each shows")
-    q.add_argument("--suite", default="bags/suite.toml")
+    q.add_argument("--suite", default="bags/suite.toml", help="the suite file (TOML)")
     q = bags_sub.add_parser("make", help="make (or remake) bags: inputs, then a blessed replay")
     q.add_argument("names", nargs="*", help="bags to make (default: all)")
-    q.add_argument("--suite", default="bags/suite.toml")
+    q.add_argument("--suite", default="bags/suite.toml", help="the suite file (TOML)")
     p.set_defaults(func=_cmd_bags)
 
     p = sub.add_parser("gm", help="ground-motion records: info, plot")
@@ -913,7 +933,7 @@ def build_parser() -> argparse.ArgumentParser:
             "acceleration (pre-filter 0.02-0.05 Hz and 0.8-0.95 of Nyquist)",
         )
         if name == "info":
-            q.add_argument("--json", action="store_true")
+            q.add_argument("--json", action="store_true", help="as one JSON object")
         else:
             q.add_argument("-o", "--output", default="out/gm.png", help="PNG to write")
             q.add_argument(
@@ -971,7 +991,9 @@ def build_parser() -> argparse.ArgumentParser:
         "pipeline", help="one crossing: ground motion, simulator, safety, train, recorder"
     )
     p.add_argument("--record", help="a record file or @embedded (default: El Centro 1940)")
-    p.add_argument("--pga", type=float, help="scale to this peak horizontal acceleration (g)")
+    p.add_argument(
+        "--pga", type=float, help="scale the lateral component to this peak acceleration (g)"
+    )
     p.add_argument("--speed", type=float, default=300.0, help="train speed (km/h)")
     p.add_argument("--open-loop", action="store_true", help="the train keeps its speed")
     p.add_argument(
@@ -995,7 +1017,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="the pipeline's crossing without ROS: open vs closed loop, decisions at once",
     )
     p.add_argument("--record", help="a record file or @embedded (default: El Centro 1940)")
-    p.add_argument("--pga", type=float, help="scale to this peak horizontal acceleration (g)")
+    p.add_argument(
+        "--pga", type=float, help="scale the lateral component to this peak acceleration (g)"
+    )
     p.add_argument("--speed", type=float, default=300.0, help="train speed (km/h)")
     p.add_argument(
         "--scenario",
@@ -1041,7 +1065,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="the reduced Monte Carlo case; with --table a small table (2 cars, 2.5 s, 2 speeds)",
     )
     p.add_argument("--paths", type=int, default=None, help="Monte Carlo sample paths")
-    p.add_argument("--sweep", choices=("speed", "pga", "pier-height"), default=None)
+    p.add_argument(
+        "--sweep",
+        choices=("speed", "pga", "pier-height"),
+        default=None,
+        help="sweep the PEM sigmas over this parameter of the case",
+    )
     p.add_argument(
         "--table",
         action="store_true",
@@ -1135,7 +1164,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="the reference scenario's time step (s; default: the model's, 1 ms)",
     )
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.set_defaults(func=_cmd_bench)
     return parser
 

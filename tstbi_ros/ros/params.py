@@ -8,7 +8,8 @@ parameter, the value and what was expected.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +44,52 @@ def _expected(default: Any) -> str:
     if isinstance(default, list):
         return "string array"
     raise TypeError(f"unsupported parameter default {default!r}")
+
+
+# A unit, from the name's suffix (the project's convention: ``speed_mps``) or else from a
+# parenthesis of the description that holds one of these units.
+_SUFFIX_UNITS = (
+    ("_mps2", "m/s^2"),
+    ("_mps", "m/s"),
+    ("_kmh", "km/h"),
+    ("_hz", "Hz"),
+    ("_gal", "gal"),
+    ("_ms", "ms"),
+    ("_s", "s"),
+    ("_m", "m"),
+    ("_g", "g"),
+    ("_n", "N"),
+)
+_UNITS = {u for _, u in _SUFFIX_UNITS} | {"messages", "samples", "blocks", "%", "MiB", "bytes"}
+_PAREN = re.compile(r"\(([^()]{1,12})\)")
+
+
+def parameter_unit(spec: Param) -> str:
+    """The unit of a parameter ("" for none)."""
+    for suffix, unit in _SUFFIX_UNITS:
+        if spec.name.endswith(suffix):
+            return unit
+    return next((u for u in _PAREN.findall(spec.description) if u in _UNITS), "")
+
+
+def describe_parameters(params: Sequence[Param]) -> str:
+    """A table of the parameters a node declares: name, type, default, unit, description."""
+    rows = [
+        (
+            spec.name,
+            _expected(spec.default),
+            repr(spec.default) if isinstance(spec.default, str) else str(spec.default),
+            parameter_unit(spec),
+            spec.description,
+        )
+        for spec in params
+    ]
+    head = ("parameter", "type", "default", "unit", "description")
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(4)]
+    return "\n".join(
+        "  ".join(c.ljust(w) for c, w in zip(r[:4], widths, strict=True)) + "  " + r[4]
+        for r in [head, *rows]
+    )
 
 
 def _coerce(where: str, spec: Param, value: Any) -> Any:
