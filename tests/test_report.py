@@ -95,14 +95,31 @@ def test_report_reads_the_run_and_says_it_in_words(tmp_path):
     (alert,) = rec.alerts
     assert abs(alert["t_s"] - 0.4) < 1e-6  # on the record's clock, not the wall clock
     words = verdict(rec)
-    assert words[0] == "STOP at 0.83 s: H over."
-    assert words[1] == "First restriction: REDUCE_SPEED at 0.70 s."
+    assert words[0] == "First alert: intensity at GM00 at 0.40 s."  # trigger 2: INTENSITY
+    assert words[1] == "STOP at 0.83 s: H over."
+    assert words[2] == "First restriction: REDUCE_SPEED at 0.70 s."
     assert re.match(
         r"Lateral wheelset force H peaked at 169 % of its limit at 1\.99 s \(car 0, wheelset 1\): "
         r"over its limit\.$",
-        words[2],
-    ), words[2]
-    assert words[3].startswith("The train ran at 299 km/h and was at 281 km/h at the end")
+        words[3],
+    ), words[3]
+    assert words[4].startswith("The train ran at 299 km/h and was at 281 km/h at the end")
+
+
+def test_alert_labels_follow_the_message_constants():
+    """The report's names of alert triggers and advisory levels are the message's codes (a
+    private table had them shifted by one: the acceleration alert drawn as "P-wave")."""
+    from tstbi_msgs.msg import EarthquakeAlert, SpeedAdvisory
+
+    from tstbi_ros.codes import trigger_label
+    from tstbi_ros.report import LEVEL_NAMES
+
+    assert trigger_label(EarthquakeAlert.TRIGGER_P_WAVE) == "P-wave"
+    assert trigger_label(EarthquakeAlert.TRIGGER_ACCEL_THRESHOLD) == "acceleration"
+    assert trigger_label(EarthquakeAlert.TRIGGER_INTENSITY) == "intensity"
+    assert trigger_label(9) == "unknown trigger 9"
+    for name in ("PROCEED", "CAUTION", "REDUCE_SPEED", "STOP"):
+        assert LEVEL_NAMES[getattr(SpeedAdvisory, name)] == name
 
 
 def test_report_page_is_self_contained(tmp_path):

@@ -27,6 +27,21 @@ class AlertTrigger(IntEnum):
         """The name the policy files use: p_wave, accel_threshold, intensity."""
         return self.name.lower()
 
+    @property
+    def label(self) -> str:
+        """The name a plot or a text gives it: P-wave, acceleration, intensity."""
+        return {"P_WAVE": "P-wave", "ACCEL_THRESHOLD": "acceleration"}.get(
+            self.name, self.name.lower()
+        )
+
+
+def trigger_label(trigger: int) -> str:
+    """An EarthquakeAlert.trigger's label; an unknown code says so."""
+    try:
+        return AlertTrigger(trigger).label
+    except ValueError:
+        return f"unknown trigger {trigger}"
+
 
 class ResponseStatus(IntEnum):
     """TrainResponse.status."""

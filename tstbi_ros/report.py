@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-LEVEL_NAMES = ("PROCEED", "CAUTION", "REDUCE_SPEED", "STOP")
+from tstbi_ros.codes import AdvisoryLevel, trigger_label
+
+LEVEL_NAMES = tuple(level.name for level in AdvisoryLevel)
 LEVEL_COLOURS = ("#c8e6c9", "#fff59d", "#ffcc80", "#ef9a9a")
-TRIGGERS = {1: "P-wave", 2: "acceleration", 3: "intensity"}
 INDEX_WORDS = {
     "derailment_factor": "derailment factor Q/P",
     "wheel_unloading": "wheel unloading",
@@ -148,6 +149,12 @@ def verdict(rec: RunRecord) -> list[str]:
     """The run in sentences: the strongest advisory and when, each safety index's peak over
     its limit and when, the speed at the end."""
     out = []
+    timed = [a for a in rec.alerts if math.isfinite(a["t_s"])]
+    if timed:
+        a = min(timed, key=lambda a: a["t_s"])
+        out.append(
+            f"First alert: {trigger_label(a['trigger'])} at {a['station']} at {a['t_s']:.2f} s."
+        )
     strongest = max((a["level"] for a in rec.advisories), default=None)
     if strongest is None:
         out.append("No advisory was recorded.")
@@ -238,7 +245,7 @@ def write_report(bag: Path, out_dir: Path, bridge_m: tuple[float, float] | None 
             if a["station"] == sid and math.isfinite(a["t_s"]):
                 ax.axvline(a["t_s"], color="k", lw=0.8, ls="--")
                 ax.annotate(
-                    TRIGGERS.get(a["trigger"], "alert"),
+                    trigger_label(a["trigger"]),
                     (a["t_s"], 0.95),
                     xycoords=("data", "axes fraction"),
                     rotation=90,
