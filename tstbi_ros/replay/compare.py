@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tstbi_ros.bag.reader import BagReader
+from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.datafiles import DataFileError, from_table, load_packaged, load_toml
 from tstbi_ros.replay.run_spec import OUTPUT_TOPICS
 
@@ -190,7 +191,7 @@ def compare_advisories(rec: list, rep: list) -> TopicDiff:
 def _adv(m) -> str | None:
     if m is None:
         return None
-    level = ("PROCEED", "CAUTION", "REDUCE_SPEED", "STOP")[m.level] if m.level < 4 else m.level
+    level = AdvisoryLevel(m.level).name if m.level in set(AdvisoryLevel) else m.level
     target = "" if math.isnan(m.target_speed_mps) else f" {m.target_speed_mps * 3.6:.1f} km/h"
     return f"#{m.sequence} {level}{target} at {m.model_time_s:.3f} s"
 
