@@ -173,6 +173,7 @@ def run_node(kind: str, argv: list[str]) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from tstbi_ros.ros.params import ParameterError
+    from tstbi_ros.ros.pylog import route_python_logging
     from tstbi_ros.ros.shm import remove_half_created_ports
 
     for name in remove_half_created_ports():  # one would hang this node's start for ever
@@ -188,6 +189,7 @@ def run_node(kind: str, argv: list[str]) -> int:
     try:
         try:
             node = cls()
+            route_python_logging(node.get_logger())
             if got:
                 node.get_logger().info(got)
         except ParameterError as exc:
