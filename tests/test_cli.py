@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
 
+import pytest
 from conftest import tstbi
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
@@ -31,13 +33,134 @@ def gap_record(tmp_path):
 def test_gm_info_text_says_gaps_and_utc_start(tmp_path):
     path = gap_record(tmp_path)
     text = tstbi("gm", "info", str(path), "--units", "m/s^2", check=True).stdout
-    assert "start 2024-01-01T00:00:00 (UTC)" in text
+    assert "start 2024-01-01T00:00:00Z" in text
     assert "1 gap(s), 199 samples missing" in text
-    assert "199 samples (1.99 s) from sample 100 (t 1 s, 2024-01-01T00:00:01 UTC)" in text
+    assert "199 samples (1.99 s) from sample 100 (t 1 s, 2024-01-01T00:00:01Z)" in text
     doc = json.loads(tstbi("gm", "info", str(path), "--units", "m/s^2", "--json").stdout)
     (g,) = doc["components"][0]["gaps"]
     assert (g["first_sample"], g["samples"]) == (100, 199)
     assert "no gaps" in tstbi("gm", "info", "@knet_test", check=True).stdout
+
+
+def _three_channels(station: str, scale: float, offset: float = 0.0):
+    import numpy as np
+    import obspy
+
+    t = np.arange(500) * 0.01
+    return [
+        obspy.Trace(
+            (scale * np.sin(2 * np.pi * 2.0 * t + k) + offset).astype(np.float64),
+            header={
+                "delta": 0.01,
+                "network": "XX",
+                "station": station,
+                "location": "00",
+                "channel": cha,
+                "starttime": obspy.UTCDateTime("2024-01-01T11:34:44.025"),
+            },
+        )
+        for k, cha in enumerate(("HNE", "HNN", "HNZ"))
+    ]
+
+
+def test_gm_info_several_stations_one_file_each_reported_or_picked(tmp_path):
+    import obspy
+
+    path = tmp_path / "two.mseed"
+    obspy.Stream(_three_channels("AAA", 1.0) + _three_channels("BBB", 2.0)).write(
+        str(path), format="MSEED", encoding="FLOAT64"
+    )
+    doc = json.loads(tstbi("gm", "info", str(path), "--units", "m/s^2", "--json").stdout)
+    assert [c["station"] for c in doc["components"]] == ["AAA"] * 3 + ["BBB"] * 3
+    assert [s["station"] for s in doc["stations"]] == ["AAA", "BBB"]
+    picked = json.loads(
+        tstbi("gm", "info", str(path), "--units", "m/s^2", "--station", "BBB", "--json").stdout
+    )
+    assert {c["station"] for c in picked["components"]} == {"BBB"}
+    bad = tstbi("gm", "info", str(path), "--units", "m/s^2", "--station", "CCC")
+    assert bad.returncode == 3 and "station 'CCC' is not in the file" in bad.stderr
+    assert "['XX.AAA.00', 'XX.BBB.00']" in bad.stderr
+    # a scenario's station still reads one station: the file is refused without a pick
+    from tstbi_ros.groundmotion.errors import GroundMotionError
+    from tstbi_ros.groundmotion.readers import read_components
+
+    with pytest.raises(GroundMotionError, match="holds channels of 2 stations"):
+        read_components(path, units="m/s^2")
+
+
+def test_gm_info_one_demeaning_rule_significant_digits_iso_z_and_absurd_values(tmp_path):
+    import obspy
+
+    path = tmp_path / "offset.mseed"
+    # a weak record on a 0.5 m/s^2 offset, in the wrong unit (gal taken as m/s^2 is 100x)
+    obspy.Stream(_three_channels("OFF", 0.002, offset=0.5)).write(
+        str(path), format="MSEED", encoding="FLOAT64"
+    )
+    doc = json.loads(tstbi("gm", "info", str(path), "--units", "m/s^2", "--json").stdout)
+    c = doc["components"][0]
+    assert abs(c["pga_mps2"] - 0.002) < 1e-4, c  # the mean removed, as K-NET's reader does
+    assert abs(c["mean_removed_mps2"] - 0.5) < 1e-3
+    assert c["start_time"] == "2024-01-01T11:34:44.025Z"
+    text = tstbi("gm", "info", str(path), "--units", "m/s^2", check=True).stdout
+    assert re.search(r"PGA 0\.00\d\d+ m/s\^2 = 0\.000\d\d\d+ g", text), text  # not 0.0000
+    assert (
+        json.loads(tstbi("gm", "info", "@knet_test", "--json").stdout)["components"][0][
+            "start_time"
+        ]
+        == "1996-08-10T18:12:24Z"
+    )
+    loud = tmp_path / "loud.mseed"
+    obspy.Stream(_three_channels("BIG", 1545.0)).write(str(loud), format="MSEED")
+    r = tstbi("gm", "info", str(loud), "--units", "m/s^2", check=True)
+    assert "is over 5 g: check the units" in r.stdout and "check the units" in r.stderr
+    assert "JMA intensity" in r.stderr and "is over 7.5: check the units" in r.stderr
+
+
+def test_gm_info_inventory_with_only_a_sensitivity(tmp_path):
+    """A StationXML whose channels have an InstrumentSensitivity and no stages (as many
+    strong-motion networks publish): the sensitivity is removed, as the live node does."""
+    import numpy as np
+    import obspy
+    from obspy.core.inventory import Channel, Inventory, Network, Response, Station
+    from obspy.core.inventory.response import InstrumentSensitivity
+
+    traces = _three_channels("SEN", 0.1)
+    for tr in traces:
+        tr.data = np.round(tr.data * 4e5).astype(np.int32)  # counts at 4e5 counts/(m/s^2)
+    path = tmp_path / "counts.mseed"
+    obspy.Stream(traces).write(str(path), format="MSEED", encoding="STEIM2")
+    start = traces[0].stats.starttime
+    channels = [
+        Channel(
+            tr.stats.channel,
+            "00",
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            azimuth={"HNE": 90.0, "HNN": 0.0, "HNZ": 0.0}[tr.stats.channel],
+            dip=-90.0 if tr.stats.channel == "HNZ" else 0.0,
+            sample_rate=100.0,
+            start_date=start - 86400,
+            response=Response(
+                instrument_sensitivity=InstrumentSensitivity(4e5, 1.0, "M/S**2", "COUNTS")
+            ),
+        )
+        for tr in traces
+    ]
+    inv = Inventory(
+        [Network("XX", [Station("SEN", 0.0, 0.0, 0.0, channels=channels)])], source="test"
+    )
+    xml = tmp_path / "sen.xml"
+    inv.write(str(xml), format="STATIONXML")
+    doc = json.loads(
+        tstbi(
+            "gm", "info", str(path), "--units", "counts", "--inventory", str(xml), "--json"
+        ).stdout
+    )
+    c = doc["components"][0]
+    assert abs(c["pga_mps2"] - 0.1) < 2e-3, c
+    assert "sensitivity removed" in c["original_units"]
 
 
 def test_gm_plot_labels_gaps_and_utc_start(tmp_path):
@@ -48,7 +171,7 @@ def test_gm_plot_labels_gaps_and_utc_start(tmp_path):
     fig = figure_components([read_component(path, units="m/s^2")])
     ax = fig.axes[0]
     assert "gap 199 samples (1.99 s)" in [t.get_text() for t in ax.texts]
-    assert "start 2024-01-01T00:00:00 UTC" in ax.get_title()
+    assert "start 2024-01-01T00:00:00Z" in ax.get_title()
     out = tmp_path / "gap.png"
     tstbi("gm", "plot", str(path), "--units", "m/s^2", "-o", str(out), check=True)
     assert out.stat().st_size > 10_000
@@ -81,9 +204,10 @@ def test_gm_info_json_knet():
 def test_gm_info_three_components_give_station_intensity():
     doc = json.loads(tstbi("gm", "info", "--json", "@elcentro1940", check=True).stdout)
     assert len(doc["components"]) == 3
-    assert 5.0 < doc["station"]["jma_intensity"] < 5.6 and doc["station"]["jma_class"] == "5+"
+    (station,) = doc["stations"]
+    assert 5.0 < station["jma_intensity"] < 5.6 and station["jma_class"] == "5+"
     text = tstbi("gm", "info", "@elcentro1940", check=True).stdout
-    assert "PGA 2.7537 m/s^2 = 0.2808 g" in text
+    assert "PGA 2.754 m/s^2 = 0.2808 g" in text
 
 
 def test_gm_info_corrupt_file_exits_non_zero_naming_it(tmp_path):

@@ -13,6 +13,7 @@ from tstbi_ros.groundmotion.record import Component
 from tstbi_ros.groundmotion.report import gaps
 from tstbi_ros.groundmotion.spectra import DEFAULT_PERIODS_S, husid, response_spectrum
 from tstbi_ros.groundmotion.units import STANDARD_GRAVITY_MPS2
+from tstbi_ros.utc import iso_utc
 
 
 def plot_components(
@@ -61,7 +62,7 @@ def figure_components(components: list[Component], *, arias: bool = False, spect
                 color="0.3",
             )
         ax.set_ylabel("a (m/s$^2$)")
-        start = f", start {c.start_time.isoformat()} UTC" if c.start_time else ", start unknown"
+        start = f", start {iso_utc(c.start_time)}" if c.start_time else ", start unknown"
         ax.set_title(
             f"{c.station} {c.component}: PGA {abs(a[peak]):.3f} m/s$^2$ "
             f"({abs(a[peak]) / STANDARD_GRAVITY_MPS2:.4f} g){start}",

@@ -1,5 +1,11 @@
-"""Summaries of records for ``tstbi gm info``: per component and, for a three-component set
-of one station, for the station."""
+"""Summaries of records for ``tstbi gm info``: per component and, for each station with a
+three-component set at one rate, for the station.
+
+One rule for every format: the PGA, the Arias intensity and the JMA intensity are those of the
+record with its mean removed (the mean of its finite samples; K-NET's reader removes it
+already, as the format asks). Values a record in the right unit cannot have (PGA over
+``ABSURD_PGA_G``, JMA intensity over ``ABSURD_JMA``) are flagged: "check the units".
+"""
 
 from __future__ import annotations
 
@@ -10,16 +16,37 @@ import numpy as np
 from tstbi_ros.groundmotion.intensity import arias_intensity_mps, jma_class, jma_intensity, pga
 from tstbi_ros.groundmotion.record import Component
 from tstbi_ros.groundmotion.units import STANDARD_GRAVITY_MPS2
+from tstbi_ros.utc import iso_utc
+
+ABSURD_PGA_G = 5.0  # above the largest recorded (~4.4 g, Iwate-Miyagi 2008)
+ABSURD_JMA = 7.5  # the scale ends at 7 (>= 6.5)
+
+
+def _demeaned(c: Component) -> np.ndarray:
+    a = np.asarray(c.accel_mps2, dtype=np.float64)
+    finite = a[np.isfinite(a)]
+    return finite - finite.mean() if finite.size else finite
+
+
+def absurd(pga_g: float, jma: float) -> list[str]:
+    """What a record in the right unit cannot have, said."""
+    out = []
+    if pga_g > ABSURD_PGA_G:
+        out.append(f"PGA {pga_g:.3g} g is over {ABSURD_PGA_G:g} g: check the units")
+    if jma > ABSURD_JMA:
+        out.append(f"JMA intensity {jma:.3g} is over {ABSURD_JMA:g}: check the units")
+    return out
 
 
 def component_summary(c: Component) -> dict:
     """Samples, dt, duration, PGA (m/s^2 and g), Arias intensity, JMA intensity of the
-    component alone (the other two components taken as zero)."""
+    component alone (the other two components taken as zero), of the demeaned record."""
     a = np.asarray(c.accel_mps2)
-    finite = a[np.isfinite(a)]
+    finite = _demeaned(c)
     zero = np.zeros_like(finite)
     jma = jma_intensity(finite, zero, zero, c.dt_s)
     peak = pga(finite)
+    pga_g = peak / STANDARD_GRAVITY_MPS2
     return {
         "file": c.source,
         "station": c.station,
@@ -31,14 +58,16 @@ def component_summary(c: Component) -> dict:
         "samples": c.n,
         "dt_s": c.dt_s,
         "duration_s": c.duration_s,
-        "start_time": c.start_time.isoformat() if c.start_time else None,
+        "start_time": iso_utc(c.start_time) if c.start_time else None,
+        "mean_removed_mps2": float(np.nanmean(a)) if np.isfinite(a).any() else 0.0,
         "pga_mps2": peak,
-        "pga_g": peak / STANDARD_GRAVITY_MPS2,
+        "pga_g": pga_g,
         "arias_intensity_mps": arias_intensity_mps(finite, c.dt_s),
         "jma_intensity": jma,
         "jma_class": jma_class(jma),
         "gap_samples": int(np.sum(~np.isfinite(a))),
         "gaps": gaps(c),
+        "warnings": absurd(pga_g, jma),
     }
 
 
@@ -53,7 +82,7 @@ def gaps(c: Component) -> list[dict]:
     out = []
     for i, j in zip(starts.tolist(), ends.tolist(), strict=True):
         t = i * c.dt_s
-        utc = (c.start_time + timedelta(seconds=t)).isoformat() if c.start_time else None
+        utc = iso_utc(c.start_time + timedelta(seconds=t)) if c.start_time else None
         out.append(
             {
                 "first_sample": i,
@@ -66,20 +95,29 @@ def gaps(c: Component) -> list[dict]:
     return out
 
 
-def station_summary(components: list[Component]) -> dict | None:
-    """JMA intensity of three components of one station at one rate (None otherwise)."""
-    if (
-        len(components) != 3
-        or len({c.station for c in components}) != 1
-        or len({c.dt_s for c in components}) != 1
-    ):
-        return None
-    n = min(c.n for c in components)
-    x, y, z = (np.nan_to_num(np.asarray(c.accel_mps2[:n])) for c in components)
-    jma = jma_intensity(x, y, z, components[0].dt_s)
-    return {
-        "station": components[0].station,
-        "jma_intensity": jma,
-        "jma_class": jma_class(jma),
-        "samples_used": n,
-    }
+def station_summaries(components: list[Component]) -> list[dict]:
+    """JMA intensity of each station whose file(s) bring three components at one rate."""
+    out = []
+    for station in dict.fromkeys(c.station for c in components):
+        own = [c for c in components if c.station == station]
+        if len(own) != 3 or len({c.dt_s for c in own}) != 1:
+            continue
+        n = min(c.n for c in own)
+        x, y, z = (np.nan_to_num(_demeaned_to(c, n)) for c in own)
+        jma = jma_intensity(x, y, z, own[0].dt_s)
+        out.append(
+            {
+                "station": station,
+                "jma_intensity": jma,
+                "jma_class": jma_class(jma),
+                "samples_used": n,
+                "warnings": absurd(0.0, jma),
+            }
+        )
+    return out
+
+
+def _demeaned_to(c: Component, n: int) -> np.ndarray:
+    a = np.asarray(c.accel_mps2[:n], dtype=np.float64)
+    finite = np.isfinite(a)
+    return a - (a[finite].mean() if finite.any() else 0.0)

@@ -71,11 +71,21 @@ def read_components(
     units: str | None = None,
     inventory: Path | str | None = None,
     prefilter: tuple[float, ...] = DEFAULT_PREFILTER,
+    station: str | None = None,
+    several: bool = False,
 ) -> list[Component]:
     """Every component of one file: one for AT2, K-NET and text; a miniSEED/SAC file's
-    channels (one station), in m/s^2 - counts with their response removed by ``inventory``
-    (StationXML) through the pre-filter ``prefilter`` (see the seismic reader)."""
+    channels, in m/s^2 - counts with their response removed by ``inventory`` (StationXML)
+    through the pre-filter ``prefilter`` (see the seismic reader); one station unless
+    ``station`` picks one of several or ``several`` takes them all."""
     path = Path(path)
     if sniff(path) == "seismic":
-        return read_seismic_components(path, units=units, inventory=inventory, prefilter=prefilter)
+        return read_seismic_components(
+            path,
+            units=units,
+            inventory=inventory,
+            prefilter=prefilter,
+            station=station,
+            several=several,
+        )
     return [read_component(path, units=units)]

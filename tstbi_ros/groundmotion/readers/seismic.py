@@ -62,8 +62,14 @@ def read_seismic_components(
     units: str | None,
     inventory: Path | str | None = None,
     prefilter: tuple[float, ...] = DEFAULT_PREFILTER,
+    station: str | None = None,
+    several: bool = False,
 ) -> list[Component]:
-    """Every channel of one station's miniSEED/SAC file, as components in m/s^2."""
+    """Every channel of one station's miniSEED/SAC file, as components in m/s^2.
+
+    A file holding several stations (NET.STA.LOC) is refused unless ``station`` picks one
+    (``STA``, or ``NET.STA.LOC`` where a station has several locations) or ``several`` takes
+    them all (``tstbi gm info``: each reported)."""
     path = Path(path)
     if units is None:
         raise RecordError(
@@ -105,20 +111,36 @@ def read_seismic_components(
                 f"obspy: {text.strip()}",
             )
     inv = _read_inventory(Path(inventory)) if inventory is not None else None
-    groups = {(tr.stats.network, tr.stats.station, tr.stats.location) for tr in stream}
-    if len(groups) != 1:
-        names = sorted(".".join(g) for g in groups)
+    groups = sorted({(tr.stats.network, tr.stats.station, tr.stats.location) for tr in stream})
+    names = [".".join(g) for g in groups]
+    if station is not None:
+        picked = [g for g, n in zip(groups, names, strict=True) if station in (g[1], n)]
+        if len(picked) != 1:
+            raise RecordError(
+                path,
+                f"station {station!r} "
+                + ("names several: give NET.STA.LOC" if picked else "is not in the file")
+                + f"; it holds {names}",
+            )
+        groups = picked
+    elif len(groups) != 1 and not several:
         raise RecordError(
-            path, f"holds channels of {len(groups)} stations {names}; give one station per file"
+            path,
+            f"holds channels of {len(groups)} stations {names}; pick one (--station, or "
+            "station = '...' in a scenario) or give one station per file",
         )
-    channels = sorted({tr.stats.channel for tr in stream})
     out = []
-    for cha in channels:
-        traces = obspy.Stream([tr for tr in stream if tr.stats.channel == cha])
-        comp = _channel(path, traces, units, factor, inv, inventory, prefilter)
-        if len(channels) > 1:  # name the channel where one file brings several
-            comp = replace(comp, source=f"{path} ({traces[0].id})")
-        out.append(comp)
+    for group in groups:
+        own = [
+            tr for tr in stream if (tr.stats.network, tr.stats.station, tr.stats.location) == group
+        ]
+        channels = sorted({tr.stats.channel for tr in own})
+        for cha in channels:
+            traces = obspy.Stream([tr for tr in own if tr.stats.channel == cha])
+            comp = _channel(path, traces, units, factor, inv, inventory, prefilter)
+            if len(channels) > 1 or len(groups) > 1:  # name the channel where one file has several
+                comp = replace(comp, source=f"{path} ({traces[0].id})")
+            out.append(comp)
     return out
 
 
@@ -129,6 +151,30 @@ def _read_inventory(path: Path):
         return obspy.read_inventory(str(path))
     except Exception as exc:
         raise RecordError(path, f"not a readable StationXML inventory: {exc}") from None
+
+
+def _sensitivity_only(inv, tr, inventory: Path) -> float | None:
+    """The sensitivity (counts per m/s^2) where the inventory gives ``tr``'s channel only an
+    InstrumentSensitivity (no response stages; it must be from acceleration), else None."""
+    try:
+        resp = inv.get_response(tr.id, tr.stats.starttime)
+    except Exception as exc:
+        raise RecordError(
+            inventory, f"no response for {tr.id} at {tr.stats.starttime}: {exc}"
+        ) from None
+    if resp.response_stages:
+        return None
+    sens = resp.instrument_sensitivity
+    if sens is None or not sens.value:
+        raise RecordError(inventory, f"{tr.id}: neither response stages nor a sensitivity")
+    unit = (sens.input_units or "").upper()
+    if unit not in ("M/S**2", "M/S/S", "M/S2"):
+        raise RecordError(
+            inventory,
+            f"{tr.id}: sensitivity from {sens.input_units!r}; an acceleration record needs "
+            "M/S**2 (an instrument with only a sensitivity is not deconvolved)",
+        )
+    return float(sens.value)
 
 
 def channel_orientation(trace, inv) -> tuple[float | None, bool]:
@@ -186,8 +232,14 @@ def _channel(path, traces, units, factor, inv, inventory, prefilter) -> Componen
             )
     if inv is not None and units.strip().lower() == "counts":
         corners = prefilter_corners(prefilter, dt)
+        how = "response removed"
         for tr in traces:
             tr.data = tr.data.astype(np.float64)
+            gain = _sensitivity_only(inv, tr, Path(inventory))
+            if gain is not None:
+                tr.data = tr.data / gain  # the flat band's gain: no stages to deconvolve
+                how = "sensitivity removed"
+                continue
             try:
                 tr.remove_response(inventory=inv, output="ACC", pre_filt=corners, water_level=None)
             except Exception as exc:
@@ -195,7 +247,7 @@ def _channel(path, traces, units, factor, inv, inventory, prefilter) -> Componen
                     Path(inventory),
                     f"no usable response for {tr.id} at {tr.stats.starttime}: {exc}",
                 ) from None
-        original = f"counts (response removed with {Path(inventory).name})"
+        original = f"counts ({how} with {Path(inventory).name})"
     else:
         original = units
     end = traces[-1].stats.endtime
