@@ -673,8 +673,12 @@ def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
     from tstbi_ros.datafiles import DataFileError
     from tstbi_ros.pipeline import run_pipeline
 
-    if ns.speed <= 0 or (ns.pga is not None and ns.pga <= 0):
-        print("tstbi pipeline: --speed and --pga must be > 0", file=sys.stderr)
+    if (
+        ns.speed <= 0
+        or (ns.pga is not None and ns.pga <= 0)
+        or (ns.duration is not None and not ns.duration > 0)
+    ):
+        print("tstbi pipeline: --speed, --pga and --duration must be > 0", file=sys.stderr)
         return EXIT_USAGE
     safety_params: dict[str, str] = {}
     if ns.no_instant_table:
@@ -696,6 +700,7 @@ def _cmd_pipeline(ns: argparse.Namespace, extra: list[str]) -> int:
         open_loop=ns.open_loop,
         scenario_name=ns.scenario,
         safety_params=safety_params or None,
+        duration_s=ns.duration,
     )
 
 
@@ -1020,7 +1025,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scenario",
         default="ground_motion",
-        help="packaged scenario: ground_motion (default) or early_warning",
+        help="packaged scenario: ground_motion (default), early_warning, or release (a "
+        "shaking that subsides: a STOP dispatch can release)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        help="model time to run (s; default: until the train has crossed at its speed)",
     )
     p.add_argument(
         "--no-instant-table", action="store_true", help="the safety node without its PEM table"

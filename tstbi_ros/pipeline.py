@@ -17,6 +17,7 @@ from pathlib import Path
 
 from tstbi_ros import jsonout
 from tstbi_ros.codes import AdvisoryLevel
+from tstbi_ros.exitcodes import EXIT_USAGE
 from tstbi_ros.groundmotion.scenario_file import write_scenario
 from tstbi_ros.model.crossing import START_M, crossing_setup
 from tstbi_ros.ros.env import ensure_localhost_discovery
@@ -206,14 +207,23 @@ def run_pipeline(
     open_loop: bool = False,
     safety_params: dict | None = None,
     scenario_name: str = "ground_motion",
+    duration_s: float | None = None,
 ) -> int:
+    """``tstbi pipeline``: the nodes on one crossing of ``scenario_name`` (a packaged
+    scenario, its record replaced by ``record`` and scaled to ``pga_g`` where given), for
+    ``duration_s`` of model time (default: until the train has crossed)."""
     ensure_localhost_discovery()
     if (out / "bag").exists():
         shutil.rmtree(out / "bag")
     out.mkdir(parents=True, exist_ok=True)
-    if record is None and pga_g is None:
-        pga_g = 0.3
-    from tstbi_ros.datafiles import DataFileError
+    from tstbi_ros.datafiles import DataFileError, load_packaged
+
+    if record is None and pga_g is None:  # the packaged scenario's own scale
+        try:
+            pga_g = load_packaged(f"scenarios/{scenario_name}.toml")["source"].get("scale_pga_g")
+        except (DataFileError, FileNotFoundError, KeyError) as exc:
+            print(f"error: no packaged scenario {scenario_name!r}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     from tstbi_ros.groundmotion.errors import GroundMotionError
     from tstbi_ros.groundmotion.scenario import format_input_peaks, load_scenario
     from tstbi_ros.model.basis import default_modal
@@ -230,6 +240,8 @@ def run_pipeline(
         # a train that brakes on a long approach crosses later: run until its last axle
         # would leave the bridge at 70 % of the speed
         seconds = (seconds - 0.2) / 0.7 + 0.2
+    if duration_s is not None:
+        seconds = duration_s
     what = record or "El Centro 1940 (embedded)"
     print(
         f"[pipeline] {scenario_name}: {what}{f' at {pga_g:g} g' if pga_g else ''}, "

@@ -95,3 +95,85 @@ def test_the_core_loop_decides_as_the_pipeline(tmp_path):
     first_core = next(a for a in core if a["level"] in ("REDUCE_SPEED", "STOP"))
     assert abs(first.model_time_s - first_core["model_time_s"]) < 0.05, (first, first_core)
     assert ("REDUCE_SPEED", "STOP")[first.level - 2] == first_core["level"]
+
+
+def test_the_dispatch_client_sees_its_stop_refused_during_shaking_and_released_after(tmp_path):
+    """The packaged `release` scenario beside examples/dispatch_client.py, authenticated: the
+    STOP (H over its limit at ~2.9 s) is refused while the ground shakes ("has not
+    subsided"), accepted once every station has been quiet for the policy's window, and the
+    advisory de-escalates below STOP; when the pipeline ends, the client says the safety node
+    is gone and exits 1. (Watchdogs at 30 s: a loaded runner's lapse is another STOP.)"""
+    import subprocess
+    import sys
+    import time
+
+    from conftest import HANG_S, REPO, TSTBI
+
+    out = tmp_path / "run"
+    pipeline = subprocess.Popen(
+        [
+            *TSTBI,
+            "pipeline",
+            "--scenario",
+            "release",
+            "--speed",
+            "120",
+            "--duration",
+            "28",
+            "--policy",
+            str(sample_clocked_policy(tmp_path)),
+            "--out",
+            str(out),
+        ],
+        stdout=open(tmp_path / "pipeline.log", "w"),  # noqa: SIM115 (closed at exit)
+        stderr=subprocess.STDOUT,
+        cwd=REPO,
+    )
+    log = tmp_path / "client.jsonl"
+    try:
+        key = out / "keys" / "operator-dispatch.key"
+        end = time.monotonic() + HANG_S
+        while not key.is_file() and pipeline.poll() is None and time.monotonic() < end:
+            time.sleep(0.1)
+        assert key.is_file(), (tmp_path / "pipeline.log").read_text()[-3000:]
+        with open(log, "w") as fh:
+            client = subprocess.run(
+                [
+                    sys.executable,
+                    str(REPO / "examples" / "dispatch_client.py"),
+                    "--ack-after",
+                    "1",
+                    "--timeout",
+                    str(HANG_S),
+                    "--keys",
+                    str(out / "keys"),
+                    "--operator",
+                    "dispatch",
+                ],
+                stdout=fh,
+                stderr=subprocess.STDOUT,
+                cwd=REPO,
+                timeout=HANG_S,
+                check=False,
+            )
+        assert pipeline.wait(HANG_S) == 0, (tmp_path / "pipeline.log").read_text()[-3000:]
+    finally:
+        if pipeline.poll() is None:
+            pipeline.kill()
+    text = log.read_text()
+    assert client.returncode == 1 and "the safety node is gone" in text, text[-3000:]
+    events = [json.loads(ln) for ln in text.splitlines() if ln.startswith("{")]
+    assert not [e for e in events if e["event"] == "unauthenticated"], text[-3000:]
+    acks = [e for e in events if e["event"] == "ack"]
+    refused = [a for a in acks if not a["accepted"]]
+    accepted = [a for a in acks if a["accepted"]]
+    assert refused and all("has not subsided" in a["message"] for a in refused), acks
+    assert any("peak" in a["message"] and "gal" in a["message"] for a in refused), refused
+    assert accepted, acks
+    after = [
+        e
+        for e in events
+        if e["event"] == "advisory" and e["sequence"] > accepted[0]["now"]["sequence"]
+    ]
+    assert any(e["level"] != "STOP" for e in after), [(e["level"], e["reason"]) for e in after]
+    assert not after or not after[-1]["latched"]

@@ -9,6 +9,8 @@ synthetic Clough-Penzien motion), how it is processed and scaled, how it varies 
 sample_rate_hz = 200.0     # rate of the published stream (Hz); records are resampled to it
 block_samples = 10         # samples per GroundMotion block
 lead_in_s = 0.0            # quiet (zero) samples before the motion
+tail_s = 0.0               # quiet (zero) samples after it (the ground at rest: a STOP may
+                           # be acknowledged then)
 line_azimuth_deg = 0.0     # azimuth of the line's +x, clockwise from north
 
 [source]
@@ -122,7 +124,7 @@ def format_input_peaks(peaks: dict[str, dict[str, float]]) -> str:
     return "input peaks x/y/z (g): " + ", ".join(parts)
 
 
-_STREAM_KEYS = {"sample_rate_hz", "block_samples", "lead_in_s", "line_azimuth_deg"}
+_STREAM_KEYS = {"sample_rate_hz", "block_samples", "lead_in_s", "tail_s", "line_azimuth_deg"}
 _SOURCE_KEYS = {
     "kind",
     "record",
@@ -254,6 +256,9 @@ def build_scenario(
     lead_in = float(require(stream, "lead_in_s", f"{source} [stream]", default=0.0))
     if lead_in < 0:
         raise DataFileError(f"{source} [stream]: lead_in_s = {lead_in} must be >= 0")
+    tail = float(require(stream, "tail_s", f"{source} [stream]", default=0.0))
+    if tail < 0:
+        raise DataFileError(f"{source} [stream]: tail_s = {tail} must be >= 0")
     azimuth = float(require(stream, "line_azimuth_deg", f"{source} [stream]", default=0.0))
     src = doc.get("source")
     if not isinstance(src, dict):
@@ -318,7 +323,7 @@ def build_scenario(
         notes.append(f"wave passage at {v:g} m/s, delays {np.round(delays, 4).tolist()} s")
     elif kind == "wave_passage":
         raise DataFileError(f"{source} [spatial]: wave_passage needs apparent_velocity_mps")
-    n_total = ref.n + int(np.ceil(delays.max() / dt)) + round(lead_in / dt)
+    n_total = ref.n + int(np.ceil(delays.max() / dt)) + round(lead_in / dt) + round(tail / dt)
     lead = round(lead_in / dt)
     out = []
     for k, sid in enumerate(ids):
