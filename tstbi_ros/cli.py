@@ -766,6 +766,10 @@ def _cmd_closed_loop(ns: argparse.Namespace, extra: list[str]) -> int:
 
 
 def _cmd_bench(ns: argparse.Namespace, extra: list[str]) -> int:
+    if ns.live:
+        from tstbi_ros.bench.live import run_live_bench
+
+        return run_live_bench(as_json=ns.json, seconds=ns.seconds or 20.0)
     if ns.faults:
         from tstbi_ros.bench.faults import run_faults_bench
 
@@ -1158,6 +1162,12 @@ def build_parser() -> argparse.ArgumentParser:
         "the safety node's SIGKILL, the launcher's stop after the simulator's",
     )
     p.add_argument(
+        "--live",
+        action="store_true",
+        help="a SeedLink feed of 512-byte Steim-2 records on loopback: last sample -> block "
+        "latency, and a server killed or silent mid-stream (noticed after, gaps in time)",
+    )
+    p.add_argument(
         "--runs", type=int, default=5, help="--decision, --faults: runs of each scenario"
     )
     p.add_argument(
@@ -1188,7 +1198,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seconds",
         type=float,
         default=None,
-        help="length of the run (default 10 s transport, 60 s stream)",
+        help="length of the run (default 10 s transport, 60 s stream, 20 s live)",
     )
     p.add_argument(
         "--dt",

@@ -1,4 +1,4 @@
-"""Live input: SeedLink packets from a server on loopback, through ObsPy's SeedLink client,
+"""Live input: SeedLink packets from a server on loopback, through the project's client,
 cut into the blocks a replay of the same file gives; missing, late, mis-rated and
 unselected packets; counts through the inventory's sensitivity; bad live scenarios."""
 
@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import obspy
 import pytest
-from seedlink_server import SeedLinkServer, records_of
 from stationfiles import SENSITIVITY_COUNTS_PER_MPS2, inventory, write_three_channel_mseed
 
+from tstbi_ros.bench.seedlink_server import SeedLinkServer, records_of
 from tstbi_ros.codes import Quality
 from tstbi_ros.datafiles import DataFileError
 from tstbi_ros.groundmotion.live import LiveAssembler, build_live_source
@@ -42,7 +42,7 @@ def _collect(src, server_records, rate=20.0, skip=frozenset()):
         src = build_live_source(_doc(srv.address, **src), "live.toml", Path("."))
         asm = LiveAssembler(src)
         feed = SeedLinkFeed(src.server, src.stations)
-        blocks = [b for tr in feed.packets() for b in asm.push(tr)]
+        blocks = [b for tr in feed.packets() if tr is not None for b in asm.push(tr)]
         blocks += asm.flush()
         feed.close()
     return asm, feed, blocks
@@ -181,3 +181,30 @@ def test_running_mean_baseline_removes_an_offset_and_survives_a_nan():
     zs = np.concatenate([b.z for b in blocks])
     assert np.isnan(zs[150]) and np.isfinite(np.delete(zs, 150)).all()
     assert abs(zs[0]) < 1e-12 and np.nanmax(np.abs(zs)) < 1e-9  # a steady offset: removed
+
+
+@pytest.mark.parametrize("silence", [False, True], ids=["killed", "silent"])
+def test_a_server_lost_mid_stream_gives_gaps_in_time_and_the_feed_comes_back(silence):
+    """Datalogger records (512-byte Steim-2, ~100-200 samples, channels out of step) from a
+    server that is killed (connections reset, nothing listening) or falls silent (stopped,
+    its connection open: the keepalive finds it) 2.5 s into an 8 s feed and comes back 2 s
+    later:
+    the feed says why it is down, the outage's blocks go out as GAP while the server is
+    still down (in time, not when data resume), the client reconnects, OK blocks follow, and
+    every block of every station goes out once. (How soon: `tstbi bench --live`.)"""
+    from tstbi_ros.bench.live import live_figures, run_live_feed
+
+    run = run_live_feed(8.0, kill_at_s=2.5, restart_after_s=2.0, silence=silence, guard_s=600)
+    figures = live_figures(run)
+    expected_error = "nothing for" if silence else "connection"
+    assert expected_error in figures["error"], run.errors
+    assert figures["gap_blocks_in_time"] > 0, figures
+    assert figures["first_ok_after_restart_s"] is not None, figures
+    assert figures["connections"] >= 2, figures
+    by_station: dict[str, list[int]] = {}
+    for _t, b in run.blocks:
+        if b.x.size:
+            by_station.setdefault(b.station_id, []).append(b.first_sample_index)
+    for sid, firsts in by_station.items():
+        assert firsts == list(range(0, 800, 10)), sid  # each block once, in order
+    assert 100 <= figures["record_samples"]["median"] <= 140, figures["record_samples"]

@@ -1,5 +1,5 @@
 """Live input end to end: the default crossing's three stations served by a SeedLink server
-on loopback in real time, read by the ground_motion node through ObsPy's SeedLink client,
+on loopback in real time, read by the ground_motion node through its SeedLink client,
 into the simulator and safety node (separate processes): the same responses and the same
 advisories as the file replay of the same records."""
 
@@ -11,8 +11,8 @@ import numpy as np
 import obspy
 import pytest
 from conftest import HANG_S, read_messages, sample_clocked_policy, wait_for_text, wait_until
-from seedlink_server import SeedLinkServer, records_of
 
+from tstbi_ros.bench.seedlink_server import SeedLinkServer, records_of
 from tstbi_ros.groundmotion.scenario import load_scenario
 
 pytestmark = pytest.mark.slow
@@ -231,9 +231,11 @@ def test_a_live_station_falling_silent_during_an_alert_stops_the_train(tmp_path,
     assert stops, [(a.level, a.reason) for a in adv]
     first = stops[0]
     assert first.latched
-    assert set(first.causes) & {"ground_motion_stale", "simulator_silent"}, [
-        (a.level, a.model_time_s, a.reason) for a in adv
-    ]
+    # the silence is seen as a stale station (no block for 0.5 s), a station whose samples
+    # lag the others' (the other stations go on), or a simulator that cannot advance: which
+    # comes first depends on the machine's load
+    lost = {"ground_motion_stale", "ground_motion_invalid", "simulator_silent"}
+    assert set(first.causes) & lost, [(a.level, a.model_time_s, a.reason) for a in adv]
     index_names = {"derailment_factor", "wheel_unloading", "wheelset_lateral_force"}
     assert not set(first.causes) & index_names
     assert "GM08" in first.reason or "TrainResponse" in first.reason

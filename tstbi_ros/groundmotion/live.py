@@ -18,6 +18,8 @@ max_latency_s = 10.0       # a block waits this long (stream time) for a missing
                            # a quiet 100 Hz channel spans several seconds)
 baseline = "none"          # or "running_mean": a causal mean over baseline_tau_s removed
 baseline_tau_s = 60.0
+keepalive_s = 1.0          # nothing received this long: the server is asked INFO ID
+dead_after_s = 2.0         # nothing this long: the server is dead; reconnect with backoff
 
 [[station]]
 id = "GM00"
@@ -27,11 +29,15 @@ stream = "XX.ELC.00.HN?"   # NET.STA.LOC.CHA, CHA may end in ? (the three compon
 
 Rules, as for a replay: sample k of every station is at ``epoch + k / fs``, the epoch being
 the start of the first packet received; a block holds samples [k B, (k + 1) B) and goes out
-once every channel of its station has delivered past it, or, when a channel is missing,
-once the feed's newest sample is ``max_latency_s`` beyond it: the missing samples are NaN,
-flagged QUALITY_GAP (never filled). Samples arriving after their block went out are late:
-dropped and counted. Counts are converted by the inventory's overall sensitivity (the
-accelerometer's flat band): a full deconvolution is not causal, so it is left to replays.
+once every channel of its station has delivered past it (at once: a channel that is in does
+not wait for a block's other stations), or, when a channel is missing, once the feed's newest
+sample or the sample clock is ``max_latency_s`` beyond it; while the feed is down (its
+server dead or silent) as soon as the sample clock has passed it. The missing samples are
+NaN, flagged QUALITY_GAP (never filled). The sample clock is the wall clock less the
+smallest delay (arrival - last sample time) of the records so far. Samples arriving after
+their block went out are late: dropped and counted. Counts are converted by the inventory's
+overall sensitivity (the accelerometer's flat band): a full deconvolution is not causal, so it
+is left to replays.
 Orientation comes from the inventory's azimuth and dip, else the channel code (Z/N/E, 3/1/2).
 """
 
@@ -62,6 +68,8 @@ _SOURCE_KEYS = {
     "max_latency_s",
     "baseline",
     "baseline_tau_s",
+    "keepalive_s",
+    "dead_after_s",
 }
 _STREAM_KEYS = {"sample_rate_hz", "block_samples", "line_azimuth_deg"}
 _STATION_KEYS = {"id", "chainage_m", "stream"}
@@ -102,6 +110,8 @@ class LiveSource:
     baseline_tau_s: float
     stations: tuple[LiveStation, ...]
     source: str
+    keepalive_s: float = 1.0
+    dead_after_s: float = 2.0
 
 
 def is_live(doc: dict[str, Any]) -> bool:
@@ -144,6 +154,13 @@ def build_live_source(doc: dict[str, Any], source: str, base_dir: Path) -> LiveS
     if baseline not in ("none", "running_mean"):
         raise DataFileError(f"{where}: baseline = {baseline!r} is not 'none' or 'running_mean'")
     tau = float(require(src, "baseline_tau_s", where, positive=True, default=60.0))
+    keepalive = float(require(src, "keepalive_s", where, positive=True, default=1.0))
+    dead_after = float(require(src, "dead_after_s", where, positive=True, default=2.0))
+    if dead_after <= keepalive:
+        raise DataFileError(
+            f"{where}: dead_after_s = {dead_after:g} s must be longer than keepalive_s = "
+            f"{keepalive:g} s (the server is asked INFO ID first)"
+        )
     stations = []
     for i, st in enumerate(doc.get("station") or []):
         w = f"{source} [[station]] #{i + 1}"
@@ -174,6 +191,8 @@ def build_live_source(doc: dict[str, Any], source: str, base_dir: Path) -> LiveS
         tau,
         tuple(stations),
         source,
+        keepalive,
+        dead_after,
     )
 
 
@@ -207,6 +226,10 @@ class LiveAssembler:
         self.epoch = None  # obspy UTCDateTime of sample 0
         self.newest = 0  # newest sample index + 1 over the feed
         self.latency_samples = round(src.max_latency_s * self.fs)
+        # the sample clock: wall time minus the smallest (arrival - last sample time) of the
+        # records so far (a feed's clock and the wall clock agree up to the fastest delivery)
+        self.clock_offset_s = math.inf
+        self.clock_frontier = 0  # blocks ending at or before this sample index may go out
         self._buffers = [_StationBuffer(s, i) for i, s in enumerate(src.stations)]
         self.counts = {"packets": 0, "late_samples": 0, "unmatched_packets": 0, "rejected": 0}
         self._problems: list[str] = []
@@ -279,9 +302,14 @@ class LiveAssembler:
             )
         return 1.0 / float(sens.value)
 
-    def push(self, trace) -> list[Block]:
-        """One packet; the blocks it completes, in time order."""
+    def push(self, trace, arrival_s: float | None = None) -> list[Block]:
+        """One packet (arrived at wall time ``arrival_s``, s since the Unix epoch, where
+        known: it sets the sample clock of :meth:`tick`); the blocks it completes, in time
+        order."""
         self.counts["packets"] += 1
+        if arrival_s is not None and trace.stats.npts:
+            end = float(trace.stats.starttime.timestamp) + trace.stats.npts * trace.stats.delta
+            self.clock_offset_s = min(self.clock_offset_s, arrival_s - end)
         b = self._station(trace)
         if b is None:
             self._problem("unmatched_packets", f"packet of {trace.id}: no station selects it")
@@ -341,6 +369,22 @@ class LiveAssembler:
             out.extend(self._release(buf, final=False))
         return out
 
+    def tick(self, now_s: float, feed_down: bool) -> list[Block]:
+        """The sample clock at wall time ``now_s``: the blocks it has passed go out, their
+        missing samples NaN and flagged GAP - at once while the feed is down (nothing can come
+        for them), ``max_latency_s`` behind the clock while it is up (a channel that lags)."""
+        if self.epoch is None or not math.isfinite(self.clock_offset_s):
+            return []
+        due = math.floor((now_s - self.clock_offset_s - float(self.epoch.timestamp)) * self.fs)
+        frontier = due if feed_down else due - self.latency_samples
+        if frontier <= self.clock_frontier:
+            return []
+        self.clock_frontier = frontier
+        out: list[Block] = []
+        for buf in self._buffers:
+            out.extend(self._release(buf, final=False))
+        return out
+
     def flush(self) -> list[Block]:
         """The feed has ended: every pending sample goes out; each station's last block
         carries end_of_stream (a block without samples when none were pending)."""
@@ -356,7 +400,7 @@ class LiveAssembler:
         while True:
             stop = b.frontier + n_block
             complete = min(b.have) >= stop
-            overdue = self.newest - stop >= self.latency_samples
+            overdue = self.newest - stop >= self.latency_samples or stop <= self.clock_frontier
             if final:
                 if b.frontier >= end:
                     break
@@ -383,6 +427,10 @@ class LiveAssembler:
         return out
 
     def _cut(self, b: _StationBuffer, n: int, last: bool) -> Block:
+        if b.data.shape[1] < n:  # the clock passed samples no packet has brought
+            data = np.full((3, n), np.nan)
+            data[:, : b.data.shape[1]] = b.data
+            b.data = data
         raw = b.data[:, :n]
         missing = ~np.all(np.isfinite(raw), axis=0)
         flags = np.where(missing, Quality.GAP, Quality.OK).astype(np.uint8)

@@ -270,13 +270,28 @@ class GroundMotionNode(StreamWorker, Node):
         p = self.params
         limit = int(p["duration_s"] * self.fs) if p["duration_s"] > 0 else None
         asm = LiveAssembler(self.live, self.inventory, p["clip_level_mps2"])
-        self.feed = feed = SeedLinkFeed(self.live.server, self.live.stations)
+        self.feed = feed = SeedLinkFeed(
+            self.live.server,
+            self.live.stations,
+            keepalive_s=self.live.keepalive_s,
+            dead_after_s=self.live.dead_after_s,
+        )
         done = False
+        said = ""
         try:
             for trace in feed.packets():
                 if self._stop.is_set():
                     break
-                for block in asm.push(trace):
+                now = time.time()
+                if feed.last_error != said:  # the feed's state, said once per change
+                    said = feed.last_error
+                    log = self.get_logger()
+                    (log.error if said else log.info)(said or f"SeedLink {feed.server}: streaming")
+                if trace is None:
+                    blocks = asm.tick(now, feed_down=not feed.connected)
+                else:
+                    blocks = asm.push(trace, arrival_s=now)
+                for block in blocks:
                     if limit is not None and block.first_sample_index >= limit:
                         done = True  # (the other stations' blocks of this packet still go)
                         continue
@@ -284,7 +299,7 @@ class GroundMotionNode(StreamWorker, Node):
                     self._publish_block(msg, block, epoch)
                     if block.station_index == 0:
                         end_s = epoch + (block.first_sample_index + block.x.size) / self.fs
-                        self.feed_latency_s.append(time.time() - end_s)
+                        self.feed_latency_s.append(now - asm.clock_offset_s - end_s)
                 for text in asm.take_problems():
                     self.get_logger().warning(f"SeedLink input: {text}")
                 self.feed_problems = sum(v for k, v in asm.counts.items() if k != "packets")
