@@ -43,7 +43,7 @@ def _modal_cache_file(
         else:
             h.update((resources.files("tstbi_ros") / "data" / default).read_bytes())
     for module in (beam, modal, params, structure, datafiles):
-        h.update(Path(module.__file__).read_bytes())
+        h.update(Path(str(module.__file__)).read_bytes())
     h.update(f"{np.__version__} {scipy.__version__}".encode())
     if approach_length_m is not None:
         h.update(f"approach {approach_length_m!r}".encode())

@@ -49,7 +49,7 @@ def consistent_mass(mass_per_m: float, length: float) -> np.ndarray:
     )
 
 
-def shape_functions(xi: np.ndarray, length: float) -> np.ndarray:
+def shape_functions(xi: np.ndarray | float, length: float) -> np.ndarray:
     """Hermite shape functions at local coordinates xi = x / L in [0, 1]: shape (..., 4)."""
     xi = np.asarray(xi, dtype=float)
     L = length

@@ -86,7 +86,7 @@ class StreamingSupportMotion:
         ]  # [sec, state, y|z]
         self._base = [0] * n_stations  # sample index of the first record kept
         self._rec: list[list[np.ndarray]] = [[] for _ in range(n_stations)]  # [a y, a z, v.., u..]
-        self._last = [None] * n_stations
+        self._last: list[np.ndarray | None] = [None] * n_stations
 
     def push(self, station: int, index: int, y: np.ndarray, z: np.ndarray) -> None:
         """Append samples ``index``, ``index + 1``, ... (lateral y, vertical z, m/s^2): the
@@ -98,7 +98,8 @@ class StreamingSupportMotion:
         if rows:  # the station's first sample: at rest
             self._base[station] = index
             a = a[1:]
-        prev = self._last[station] if self._last[station] is not None else rows[0]
+        last = self._last[station]
+        prev = last if last is not None else rows[0]
         if a.shape[0]:
             v, u = trapezoid_continued(prev[0:2], prev[2:4], prev[4:6], a, self.dt)
             rows.extend(np.hstack([a, v, u]))

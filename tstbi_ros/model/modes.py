@@ -41,8 +41,8 @@ def natural_modes(structure: Structure, count: int = 30) -> list[Mode]:
         modes.append(
             Mode(
                 float(np.sqrt(max(w2[i], 0.0)) / (2 * np.pi)),
-                max(by_dir, key=by_dir.get),
-                max(by_comp, key=by_comp.get),
+                max(by_dir, key=lambda k: by_dir[k]),
+                max(by_comp, key=lambda k: by_comp[k]),
                 shares,
                 shape,
             )

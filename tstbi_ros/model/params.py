@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 from tstbi_ros.datafiles import (
     DataFileError,
@@ -123,9 +123,9 @@ class Track:
 
 
 def _load(doc: dict, where: str, cls: type[T]) -> T:
-    hints = {f.name: f.type for f in fields(cls)}
+    hints = {f.name: f.type for f in fields(cast(Any, cls))}
     reject_unknown(doc, set(hints), where)
-    parts = {}
+    parts: dict[str, Any] = {}
     for name, sub in hints.items():
         sub_cls = {
             "Layout": Layout,
@@ -161,4 +161,4 @@ def load_track(path: Path | str | None = None) -> Track:
 
 def replace(obj: T, **changes: Any) -> T:
     """A copy with fields replaced (parameters are immutable)."""
-    return dataclasses.replace(obj, **changes)
+    return cast(T, dataclasses.replace(cast(Any, obj), **changes))

@@ -349,7 +349,7 @@ def simulate_file(path: Path | str, out_dir: Path | str) -> RunResult:
         result = run_scenario(load_toml(path), str(path), path.parent, progress=progress)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "time_histories.npz", **result.histories)
+    np.savez_compressed(out / "time_histories.npz", **result.histories)  # type: ignore[arg-type]
     (out / "summary.json").write_text(jsonout.dumps(result.summary))
     return result
 

@@ -10,6 +10,7 @@ The longitudinal component is not applied: the model neglects longitudinal motio
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from scipy import signal
@@ -38,6 +39,15 @@ def _integrated(a: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     rest = np.zeros((1, a.shape[1]))
     v, u = trapezoid_continued(a[0], rest[0], rest[0], a[1:], dt_s)
     return np.vstack([rest, v]), np.vstack([rest, u])
+
+
+class GroundAt(Protocol):
+    """What the stepper asks of the ground at the supports: (u, v, a), each (2 n_supports,)
+    at one time, (n, 2 n_supports) at many (a sampled record or the live stream)."""
+
+    def at(self, t_s: float, /) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def at_many(self, times_s: np.ndarray, /) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True)

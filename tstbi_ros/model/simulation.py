@@ -43,7 +43,7 @@ from tstbi_ros.model.measurement import (
     reset_peaks,
 )
 from tstbi_ros.model.modal import ModalStructure
-from tstbi_ros.model.seismic import SupportMotion
+from tstbi_ros.model.seismic import GroundAt, SupportMotion
 from tstbi_ros.model.stepper import (
     StepGround,
     StepIrregularity,
@@ -62,7 +62,9 @@ WS = wheelset_dof()  # (4 wheelsets, 4 DOFs) within a car
 
 
 class DivergedError(RuntimeError):
-    """The state went non-finite or unbounded."""
+    """The state went non-finite or unbounded; ``outputs``: the steps before it."""
+
+    outputs: list = []  # noqa: RUF012 (set on the raised instance)
 
 
 @dataclass
@@ -183,7 +185,7 @@ class Simulation:
         self.measurement = measurement or load_measurement()
         self.irr = irregularity
         s = modal.structure
-        self.ground = ground or SupportMotion.none(s.n_supports)
+        self.ground: GroundAt = ground or SupportMotion.none(s.n_supports)
         self.contact: ContactParams = load_contact(consist.cars[0].wheel_radius_m)
         n_cars, n_modes = consist.n_cars, modal.n_modes
         self.X = np.zeros((n_cars, 31))
@@ -296,14 +298,15 @@ class Simulation:
         the bridge) does not start with millimetres of Hertz penetration or gap; the car
         bodies and bogies stay where the static solution put them (the suspension takes up
         the millimetres)."""
-        if self.irr is None or self.moving_forces:
+        profiles = self._irr_profiles
+        if self.irr is None or profiles is None or self.moving_forces:
             return
         x_w = front + self.consist.axle_offsets_m
         irr = np.zeros((6, x_w.size))
         irregularity_at(
             self.irr.x0_m,
             self.irr.dx_m,
-            self._irr_profiles,
+            profiles,
             x_w,
             self.contact.half_gauge_m,
             0.0,
@@ -369,11 +372,12 @@ class Simulation:
         x_w = front + cons.axle_offsets_m  # (n_ws,)
         disp, vel, on_bridge = self._rail(x_w, ug, vg)
         speed = self.path.speed(t)
-        if self.irr is not None:
+        profiles = self._irr_profiles
+        if self.irr is not None and profiles is not None:
             irregularity_at(
                 self.irr.x0_m,
                 self.irr.dx_m,
-                self._irr_profiles,
+                profiles,
                 x_w,
                 c.half_gauge_m,
                 speed,

@@ -236,9 +236,9 @@ def build_structure(bridge: Bridge, track: Track) -> Structure:
                 ca.lateral_stiffness_n_per_m2 * trib,
             )
     support_of_node = np.where(x < lay.span_length_m * lay.spans / 2, 0, lay.spans)
-    for j in np.flatnonzero(~on_girder):  # approaches: slab on mortar on the subgrade
+    for j in np.flatnonzero(~on_girder).tolist():  # approaches: slab on mortar on the subgrade
         trib = h / 2 if j in (0, n_line - 1) else h
-        gs = support_of_node[j]  # the subgrade moves with the ground at the nearer abutment
+        gs = int(support_of_node[j])  # the subgrade moves with the ground at the nearer abutment
         asm.spring([slab_z[j], ground_z[gs]], [1.0, -1.0], ca.vertical_stiffness_n_per_m2 * trib)
         asm.spring([slab_y[j], ground_y[gs]], [1.0, -1.0], ca.lateral_stiffness_n_per_m2 * trib)
 
