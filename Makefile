@@ -38,11 +38,13 @@ demo: setup
 	$(BIN)/tstbi demo
 
 # The quality gates: lint (ruff, the rule set in pyproject.toml), formatting, types (mypy on
-# the ROS-free core packages named in pyproject.toml).
+# the ROS-free core packages named in pyproject.toml), the layers (import-linter's contract in
+# pyproject.toml: no import runs back up).
 lint: setup
 	$(BIN)/ruff check tstbi_ros tests examples
 	$(BIN)/ruff format --check tstbi_ros tests examples
 	$(BIN)/mypy
+	$(BIN)/lint-imports
 
 # CI: the gates, then every test. Daily work: `make test-fast` (no end-to-end runs).
 # In parallel (pytest-xdist), each worker on a ROS domain of its own (tests/conftest.py);

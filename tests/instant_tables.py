@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from tstbi_ros.criteria.limits import load_limit_set
 from tstbi_ros.randomvib.table import (
     TABLE_INDICES,
     InstantTable,
@@ -14,7 +15,6 @@ from tstbi_ros.randomvib.table import (
     data_hashes,
     limit_inputs,
 )
-from tstbi_ros.safety.limits import load_limit_set
 
 G = 9.80665
 SPEEDS = (200.0, 250.0, 300.0)

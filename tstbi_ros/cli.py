@@ -343,8 +343,8 @@ def _cmd_modes(ns: argparse.Namespace, extra: list[str]) -> int:
 def _cmd_simulate(ns: argparse.Namespace, extra: list[str]) -> int:
     from tstbi_ros.datafiles import DataFileError
     from tstbi_ros.groundmotion.errors import GroundMotionError
-    from tstbi_ros.model.run import simulate_file
     from tstbi_ros.model.simulation import DivergedError
+    from tstbi_ros.simulate import simulate_file
 
     try:
         result = simulate_file(ns.scenario, ns.out)

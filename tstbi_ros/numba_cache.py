@@ -20,6 +20,7 @@ _PACKAGE = Path(__file__).parent
 KERNEL_SOURCES = (
     "model/*.py",
     "safety/kernels.py",
+    "criteria/*.py",
     "groundmotion/spectra.py",
     "randomvib/*.py",
 )

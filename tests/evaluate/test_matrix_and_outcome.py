@@ -10,12 +10,12 @@ import pytest
 
 from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.control.braking import default_braking
+from tstbi_ros.criteria.limits import load_limit_set
 from tstbi_ros.datafiles import DataFileError
 from tstbi_ros.evaluate.matrix import LostTime, load_matrix
 from tstbi_ros.evaluate.outcome import lost_time_s, outcome
 from tstbi_ros.evaluate.summary import format_table, summarize
 from tstbi_ros.safety.closed_loop import ClosedLoopResult
-from tstbi_ros.safety.limits import load_limit_set
 
 
 def test_the_packaged_matrix_is_the_issues_default():

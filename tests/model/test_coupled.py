@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tstbi_ros.model.basis import default_modal
-from tstbi_ros.model.run import run_scenario
+from tstbi_ros.simulate import run_scenario
 
 
 def run(**sections):

@@ -18,8 +18,8 @@ from tstbi_ros.model.measurement import (
     new_state,
     reset_peaks,
 )
-from tstbi_ros.model.run import run_scenario
 from tstbi_ros.model.train import build_consist
+from tstbi_ros.simulate import run_scenario
 
 DT = 2e-4
 P_ST = 7.0e4

@@ -14,8 +14,8 @@ import pytest
 from tstbi_ros.model.basis import default_modal
 from tstbi_ros.model.contact import hertz_constant, hertz_stiffness, load_contact
 from tstbi_ros.model.irregularity import german_spectra
-from tstbi_ros.model.run import run_scenario
 from tstbi_ros.model.train import build_consist
+from tstbi_ros.simulate import run_scenario
 
 
 def linear_scatter(speed_mps: float, wavelength_min_m: float) -> float:

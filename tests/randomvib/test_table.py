@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import tstbi
 
+from tstbi_ros.criteria.limits import load_limit_set
 from tstbi_ros.randomvib.pem import PemCase, index_reliability, integrate_case
 from tstbi_ros.randomvib.table import (
     TABLE_INDICES,
@@ -18,7 +19,6 @@ from tstbi_ros.randomvib.table import (
     load_table,
     mismatch,
 )
-from tstbi_ros.safety.limits import load_limit_set
 from tstbi_ros.safety.policy import load_policy
 
 TINY = dict(

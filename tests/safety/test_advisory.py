@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import pytest
 
+from tstbi_ros.criteria.errors import SafetyConfigError
 from tstbi_ros.safety.advisory import AdvisoryPolicy
-from tstbi_ros.safety.errors import SafetyConfigError
 from tstbi_ros.safety.indices import IndexState
 from tstbi_ros.safety.policy import CAUTION, PROCEED, REDUCE_SPEED, STOP, load_policy
 from tstbi_ros.safety.triggers import (

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from tests.instant_tables import G, fake_table
+from tstbi_ros.criteria.limits import load_limit_set
 from tstbi_ros.randomvib.table import (
     InstantTable,
     TableError,
@@ -25,7 +26,6 @@ from tstbi_ros.safety.advisory import INSTANT_CAUSE
 from tstbi_ros.safety.decider import Decider
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.instant import InstantAdvice, load_instant_advice
-from tstbi_ros.safety.limits import load_limit_set
 from tstbi_ros.safety.lookahead import WhatIf
 from tstbi_ros.safety.policy import CAUTION, REDUCE_SPEED, load_policy
 from tstbi_ros.safety.triggers import AlertSeen

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from tstbi_ros.safety.errors import SafetyConfigError
+from tstbi_ros.criteria.errors import SafetyConfigError
+from tstbi_ros.criteria.limits import IndexLimit, load_limit_set
 from tstbi_ros.safety.evaluation import Evaluator, IrregularSamplingError, evaluate_history
-from tstbi_ros.safety.limits import IndexLimit, load_limit_set
 
 
 def test_default_limits_are_the_seeds():

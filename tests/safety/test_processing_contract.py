@@ -8,9 +8,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from tstbi_ros.criteria.limits import load_limit_set
 from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
-from tstbi_ros.safety.limits import load_limit_set
 
 
 def _sample(lowpass_hz=20.0, window_m=2.0, climbing=0):

@@ -147,9 +147,9 @@ def test_the_safety_monitor_runs_the_calibrated_estimator():
     """The node's reliability is the estimator ``tstbi check reliability`` finds conservative:
     the bound (z, the minimum of degrees of freedom), for every index; so it starts unknown."""
     from tests.safety.test_processing_contract import _sample
+    from tstbi_ros.criteria.limits import load_limit_set
     from tstbi_ros.safety import reliability as rel
     from tstbi_ros.safety.indices import SafetyMonitor
-    from tstbi_ros.safety.limits import load_limit_set
 
     m = SafetyMonitor(load_limit_set(), 480.0, 25.0)
     states = m.update(_sample())

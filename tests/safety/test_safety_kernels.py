@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy import signal, special
 
+from tstbi_ros.criteria.crossing_rates import vanmarcke_rate
+from tstbi_ros.criteria.limits import IndexLimit, load_limit_set
 from tstbi_ros.safety.evaluation import Evaluator
-from tstbi_ros.safety.kernels import vanmarcke_rate
-from tstbi_ros.safety.limits import IndexLimit, load_limit_set
 from tstbi_ros.safety.reliability import FirstPassage, band_bank
 
 

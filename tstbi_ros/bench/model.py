@@ -38,8 +38,8 @@ def run_model_bench(as_json: bool = False, dt_s: float | None = None) -> int:
     for key in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(key, "1")
     from tstbi_ros.model.basis import default_modal
-    from tstbi_ros.model.run import run_scenario
     from tstbi_ros.model.simulation import DEFAULT_DT_S
+    from tstbi_ros.simulate import run_scenario
 
     dt_s = DEFAULT_DT_S if dt_s is None else dt_s
 

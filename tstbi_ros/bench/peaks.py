@@ -34,8 +34,8 @@ COLUMNS = (
 def _case(args: tuple[str, float, float]) -> dict:
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     from tstbi_ros.groundmotion.scenario_file import write_scenario
-    from tstbi_ros.model.run import run_scenario
     from tstbi_ros.model.simulation import DEFAULT_DT_S, RESPONSE_INTERVAL_S, steps_per
+    from tstbi_ros.simulate import run_scenario
 
     record, pga_g, speed = args
     with tempfile.TemporaryDirectory() as tmp:

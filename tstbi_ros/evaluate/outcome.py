@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.control.braking import BrakingParams
+from tstbi_ros.criteria.limits import LimitSet
 from tstbi_ros.evaluate.matrix import LostTime
 from tstbi_ros.safety.closed_loop import ClosedLoopResult
-from tstbi_ros.safety.limits import LimitSet
 
 
 @dataclass(frozen=True)

@@ -112,6 +112,7 @@ def reaches_before(
 def evaluate_scenario(matrix: Matrix, key: ScenarioKey) -> dict[str, Any]:
     """Every policy's outcome on one cell, with the alert times and compute time."""
     from tstbi_ros.control.braking import default_braking
+    from tstbi_ros.criteria.limits import load_limit_set
     from tstbi_ros.groundmotion.scenario import build_scenario
     from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.crossing import crossing_setup
@@ -119,7 +120,6 @@ def evaluate_scenario(matrix: Matrix, key: ScenarioKey) -> dict[str, Any]:
     from tstbi_ros.model.train import build_consist
     from tstbi_ros.safety.closed_loop import FixedOrder, run_closed_loop
     from tstbi_ros.safety.instant import load_instant_advice
-    from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
     from tstbi_ros.safety.policy import load_policy
 

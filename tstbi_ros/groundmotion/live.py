@@ -54,10 +54,10 @@ from scipy import signal
 
 from tstbi_ros.codes import Quality
 from tstbi_ros.datafiles import DataFileError, reject_unknown, require
+from tstbi_ros.groundmotion.blocks import Block, block_quality
 from tstbi_ros.groundmotion.errors import GroundMotionError
 from tstbi_ros.groundmotion.processing import horizontals_to_line
 from tstbi_ros.groundmotion.readers.seismic import channel_orientation
-from tstbi_ros.groundmotion.stream import Block, block_quality
 from tstbi_ros.groundmotion.units import to_mps2
 
 _SOURCE_KEYS = {

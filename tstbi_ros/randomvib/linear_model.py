@@ -102,8 +102,8 @@ def evaluation_filters(ch: Channels, sample_rate_hz: float) -> tuple[np.ndarray,
     (3 filters, sections, 6; padded with pass-through sections) and each channel's filter."""
     from scipy import signal
 
+    from tstbi_ros.criteria.limits import load_limit_set
     from tstbi_ros.model.measurement import load_measurement
-    from tstbi_ros.safety.limits import load_limit_set
 
     cfg = load_measurement()
     body_hz = load_limit_set().index("carbody_accel_vertical").cutoff_hz

@@ -10,9 +10,9 @@ l_j(t) = sum_k w_k^j |y_k(t)|^2; for the channels reported as spectra the pseudo
 themselves, so that S_y(w_k, t) = |y_k(t)|^2 / dw_k (Zeng et al. 2015 eq. 33).
 
 First-passage reliability of each index against its limit (Zeng et al. 2015 eq. 35, with the
-calibrated crossing rate of ``safety/kernels.py``: Vanmarcke's, with q from the first spectral
-moment, one-sided for the wheel-load reduction, two-sided for the rest; the derailment factor
-Q / P linearised about the static state, Q / P_st, whose Q_0 is zero on straight track):
+calibrated crossing rate of ``criteria/crossing_rates.py``: Vanmarcke's, with q from the first
+spectral moment, one-sided for the wheel-load reduction, two-sided for the rest; the derailment
+factor Q / P linearised about the static state, Q / P_st, whose Q_0 is zero on straight track):
 R = A exp(-int nu_b(t) dt) per channel, nu_b from sigma(t), nu0(t) = sqrt(l2 / l0) / 2 pi and
 q(t) = sqrt(1 - l1^2 / (l0 l2)); an index's reliability for a car is the product over its
 channels (independent: the conservative side), for a car kind the lowest of its cars. The
@@ -30,6 +30,8 @@ from dataclasses import asdict, dataclass, field
 import numba as nb
 import numpy as np
 
+from tstbi_ros.criteria.crossing_rates import vanmarcke_rate
+from tstbi_ros.criteria.limits import load_limit_set
 from tstbi_ros.model.crossing import START_M, seconds_to_clear
 from tstbi_ros.model.simulation import DEFAULT_DT_S
 from tstbi_ros.randomvib import excitation as exc
@@ -42,8 +44,6 @@ from tstbi_ros.randomvib.linear_model import (
     build_linear,
     integrate,
 )
-from tstbi_ros.safety.kernels import vanmarcke_rate
-from tstbi_ros.safety.limits import load_limit_set
 
 INDICES = (
     "derailment_factor",

@@ -277,7 +277,7 @@ def build_table(
     inputs["cars"] = consist_cars(spec.cars)
     inputs["bridge"] = bridge_inputs(spec.pier_height_m)
     inputs["reference_pga_g"] = REFERENCE_PGA_G
-    from tstbi_ros.safety.limits import load_limit_set
+    from tstbi_ros.criteria.limits import load_limit_set
 
     inputs["limits"] = limit_inputs(load_limit_set(spec.limit_set))
     inputs["data_sha256"] = data_hashes()
@@ -376,7 +376,7 @@ def mismatch(
     pier_height_m: float | None = None,
 ) -> str:
     """Why ``table`` is not for this train, bridge and limit set (a
-    :class:`~tstbi_ros.safety.limits.LimitSet`; '' when it is): the consist, the bridge's
+    :class:`~tstbi_ros.criteria.limits.LimitSet`; '' when it is): the consist, the bridge's
     geometry, the limits and the data files it was made from."""
     inp = table.inputs
     if inp.get("cars") != list(cars):

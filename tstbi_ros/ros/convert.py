@@ -88,7 +88,7 @@ def not_served_advisory(train_id: str, reason: str, stamp: Time) -> SpeedAdvisor
 
 
 def fill_block_message(msg: GroundMotion, block, epoch_s: float, sample_rate_hz: float) -> None:
-    """``msg`` carries ``block`` (``groundmotion.stream.Block``) of a stream whose sample 0 is
+    """``msg`` carries ``block`` (``groundmotion.blocks.Block``) of a stream whose sample 0 is
     at ``epoch_s`` on the record clock (the header stamp is the caller's)."""
     msg.header.frame_id = "line"
     msg.sample_rate_hz = sample_rate_hz

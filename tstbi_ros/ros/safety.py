@@ -46,6 +46,7 @@ from tstbi_msgs.srv import AcknowledgeStop, GetAdvisory
 
 from tstbi_ros.control.braking import BrakingParams, default_braking
 from tstbi_ros.control.train_state import TrainStateCheck
+from tstbi_ros.criteria.limits import load_limit_set
 from tstbi_ros.datafiles import DataFileError
 from tstbi_ros.groundmotion.blockcheck import FOUND_INVALID_ON_RECEIPT, is_end_marker
 from tstbi_ros.groundmotion.blocktime import BlockClock
@@ -75,7 +76,6 @@ from tstbi_ros.safety.decider import Decider, LookaheadRequest
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.instant import load_instant_advice
-from tstbi_ros.safety.limits import load_limit_set
 from tstbi_ros.safety.policy import LEVEL_NAMES, load_policy
 from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,

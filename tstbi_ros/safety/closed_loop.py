@@ -26,6 +26,7 @@ from tstbi_ros.control.braking import (
     default_braking,
     open_loop_braking,
 )
+from tstbi_ros.criteria.limits import LimitSet
 from tstbi_ros.groundmotion.alerts import StationDetector, default_alert_config
 from tstbi_ros.groundmotion.scenario import Scenario
 from tstbi_ros.groundmotion.stream import blocks
@@ -36,7 +37,6 @@ from tstbi_ros.safety.decider import Decider
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
 from tstbi_ros.safety.instant import InstantAdvice
-from tstbi_ros.safety.limits import LimitSet
 from tstbi_ros.safety.policy import PolicyConfig
 from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
@@ -238,6 +238,7 @@ def compare_loops(
     import tempfile
     from pathlib import Path
 
+    from tstbi_ros.criteria.limits import load_limit_set
     from tstbi_ros.groundmotion.scenario import load_scenario
     from tstbi_ros.groundmotion.scenario_file import write_scenario
     from tstbi_ros.model.basis import default_modal
@@ -245,7 +246,6 @@ def compare_loops(
     from tstbi_ros.model.irregularity import line_irregularity
     from tstbi_ros.model.train import build_consist
     from tstbi_ros.safety.instant import load_instant_advice
-    from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.lookahead import LookaheadSetup, build_lookahead
     from tstbi_ros.safety.policy import load_policy
 

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from tstbi_ros.codes import Side
+from tstbi_ros.criteria.limits import MODEL_RULES, LimitSet
 from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.safety.evaluation import Evaluator
-from tstbi_ros.safety.limits import MODEL_RULES, LimitSet
 from tstbi_ros.safety.reliability import FirstPassage
 
 # The safety node's reliability: the calibrated bound (``tstbi check reliability``: conservative

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from tstbi_ros.criteria.limits import LimitSet
 from tstbi_ros.randomvib.table import (
     SITES,
     InstantAnswer,
@@ -23,7 +24,6 @@ from tstbi_ros.randomvib.table import (
     load_table,
     mismatch,
 )
-from tstbi_ros.safety.limits import LimitSet
 
 
 @dataclass(frozen=True)

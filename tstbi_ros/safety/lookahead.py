@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from tstbi_ros.control.braking import BrakingParams, BrakingPlan, default_braking
+from tstbi_ros.criteria.limits import LimitSet
 from tstbi_ros.model.irregularity import TrackIrregularity
 from tstbi_ros.model.modal import ModalStructure
 from tstbi_ros.model.seismic import SupportMotion
@@ -36,7 +37,6 @@ from tstbi_ros.model.simulation import (
 from tstbi_ros.model.train import Consist
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
-from tstbi_ros.safety.limits import LimitSet
 from tstbi_ros.safety.policy import Lookahead
 
 
@@ -288,10 +288,10 @@ class LookaheadSetup:
 
 
 def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
+    from tstbi_ros.criteria.limits import load_limit_set
     from tstbi_ros.model.basis import default_modal
     from tstbi_ros.model.irregularity import line_irregularity
     from tstbi_ros.model.train import build_consist
-    from tstbi_ros.safety.limits import load_limit_set
     from tstbi_ros.safety.policy import load_policy
 
     modal = default_modal(None, None, setup.approach_length_m)

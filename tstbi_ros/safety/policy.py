@@ -9,8 +9,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from tstbi_ros.codes import AdvisoryLevel
+from tstbi_ros.criteria.errors import SafetyConfigError
 from tstbi_ros.datafiles import from_table, load_packaged, load_toml, reject_unknown
-from tstbi_ros.safety.errors import SafetyConfigError
 
 PROCEED, CAUTION, REDUCE_SPEED, STOP = AdvisoryLevel  # the levels, by name
 LEVEL_NAMES = tuple(level.name for level in AdvisoryLevel)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tstbi_ros.criteria.errors import SafetyConfigError
 from tstbi_ros.datafiles import load_packaged, load_toml, reject_unknown, require
-from tstbi_ros.safety.errors import SafetyConfigError
 
 INDEX_NAMES = (
     "derailment_factor",

@@ -75,8 +75,8 @@ def evaluated_peaks(
     """The peak of each index as the safety node evaluates it (the limit set's rules), over
     the outputs (``StepOutput``, train speed ``speed_of(t)``) from ``settle_s`` on: what a
     run's summary reports beside the raw peaks."""
+    from tstbi_ros.criteria.limits import load_limit_set
     from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
-    from tstbi_ros.safety.limits import load_limit_set
 
     monitor = SafetyMonitor(load_limit_set(limit_set), bridge_end_m, -consist.axle_offsets_m[-1])
     p_st = consist.static_wheel_loads()
