@@ -39,12 +39,14 @@ demo: setup
 
 # The quality gates: lint (ruff, the rule set in pyproject.toml), formatting, types (mypy on
 # the ROS-free core packages named in pyproject.toml), the layers (import-linter's contract in
-# pyproject.toml: no import runs back up).
+# pyproject.toml: no import runs back up), the manual (mkdocs, strict: a broken page or nav
+# entry fails).
 lint: setup
 	$(BIN)/ruff check tstbi_ros tests examples
 	$(BIN)/ruff format --check tstbi_ros tests examples
 	$(BIN)/mypy
 	$(BIN)/lint-imports
+	$(BIN)/mkdocs build --strict --quiet
 
 # CI: the gates, then every test. Daily work: `make test-fast` (no end-to-end runs).
 # In parallel (pytest-xdist), each worker on a ROS domain of its own (tests/conftest.py);
