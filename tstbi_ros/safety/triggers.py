@@ -8,12 +8,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tstbi_ros.codes import AlertTrigger, ResponseStatus
+from tstbi_ros.codes import AlertTrigger, ResponseStatus, Side
 from tstbi_ros.safety.advisory import INSTANT_CAUSE, Condition
 from tstbi_ros.safety.indices import IndexState
 from tstbi_ros.safety.policy import CAUTION, LEVEL_NAMES, PROCEED, REDUCE_SPEED, STOP, PolicyConfig
 
-SIDE_NAMES = {0: "left", 1: "right"}
 TRIGGER_NAMES = {t.value: t.key for t in AlertTrigger}  # EarthquakeAlert.trigger -> name
 
 
@@ -212,8 +211,8 @@ def health_conditions(h: Health, cfg: PolicyConfig) -> list[Condition]:
 
 
 def _where(s: IndexState) -> str:
-    if s.side in SIDE_NAMES:
-        return f"car {s.car} wheelset {s.wheelset} {SIDE_NAMES[s.side]}"
+    if s.side in (Side.LEFT, Side.RIGHT):
+        return f"car {s.car} wheelset {s.wheelset} {Side(s.side).name.lower()}"
     if s.wheelset >= 0:
         return f"car {s.car} wheelset {s.wheelset}"
     return f"car {s.car}"
