@@ -12,6 +12,7 @@ from pathlib import Path
 
 from tstbi_ros.codes import AlertTrigger
 from tstbi_ros.pipeline import run_pipeline
+from tstbi_ros.ros.convert import seconds as stamp_seconds
 
 
 def run_demo(out: Path) -> int:
@@ -40,12 +41,12 @@ def run_demo(out: Path) -> int:
         gm = [c for c in any_reader.connections if c.topic == "/ground_motion"]
         for conn, _, raw in any_reader.messages(connections=gm) if gm else ():
             m = any_reader.deserialize(raw, conn.msgtype)
-            epoch = m.first_sample_time.sec + 1e-9 * m.first_sample_time.nanosec
+            epoch = stamp_seconds(m.first_sample_time)
             break
         conns = [c for c in any_reader.connections if c.topic == "/earthquake_alert"]
         for conn, _, raw in any_reader.messages(connections=conns) if conns else ():
             m = any_reader.deserialize(raw, conn.msgtype)
-            t = m.trigger_time.sec + 1e-9 * m.trigger_time.nanosec - (epoch or 0.0)
+            t = stamp_seconds(m.trigger_time) - (epoch or 0.0)
             print(
                 f"[demo]   record t {t:6.2f} s  ALERT {m.station_id} "
                 f"{names.get(m.trigger, m.trigger)}: PGA {m.pga_mps2:.3f} m/s^2, "

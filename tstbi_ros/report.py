@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from tstbi_ros.codes import AdvisoryLevel, trigger_label
+from tstbi_ros.ros.convert import seconds as stamp_seconds
 
 LEVEL_NAMES = tuple(level.name for level in AdvisoryLevel)
 LEVEL_COLOURS = ("#c8e6c9", "#fff59d", "#ffcc80", "#ef9a9a")
@@ -75,12 +76,10 @@ def read_run(bag: Path) -> RunRecord:
                 d[3].append(np.asarray(m.accel_z))
                 if m.station_id not in epoch:
                     ft = m.first_sample_time
-                    epoch[m.station_id] = ft.sec + 1e-9 * ft.nanosec - t0
+                    epoch[m.station_id] = stamp_seconds(ft) - t0
             elif conn.topic == "/earthquake_alert":
                 tt = m.trigger_time
-                alerts_raw.append(
-                    (m.station_id, int(m.trigger), tt.sec + 1e-9 * tt.nanosec, m.pga_mps2)
-                )
+                alerts_raw.append((m.station_id, int(m.trigger), stamp_seconds(tt), m.pga_mps2))
             elif conn.topic == "/speed_advisory":
                 rec.advisories.append(
                     {

@@ -28,6 +28,7 @@ from tstbi_ros.replay.run_spec import (
     RunSpec,
     read_run_spec,
 )
+from tstbi_ros.ros.convert import seconds as stamp_seconds
 
 EXIT_AGREE, EXIT_DIFFER, EXIT_ERROR = 0, 1, 2
 
@@ -67,7 +68,7 @@ def _model_time_s(topic: str, raw: bytes, classes) -> float:
 
     m = deserialize_message(raw, classes[topic])
     if topic == "/train_state":
-        return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+        return stamp_seconds(m.header.stamp)
     return float(m.model_time_s)
 
 

@@ -25,6 +25,7 @@ from tstbi_ros.bag.reader import BagReader
 from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.datafiles import DataFileError, from_table, load_packaged, load_toml
 from tstbi_ros.replay.run_spec import OUTPUT_TOPICS
+from tstbi_ros.ros.convert import seconds as stamp_seconds
 
 FORCE_FIELDS = ("wheel_vertical_force_n", "wheel_lateral_force_n", "wheelset_lateral_force_n")
 
@@ -237,13 +238,13 @@ def compare_responses(rec: list, rep: list, tol: Tolerance) -> TopicDiff:
 def compare_states(rec: list, rep: list, tol: Tolerance) -> TopicDiff:
     d = TopicDiff("/train_state", len(rec), len(rep))
     for a, b in zip(rec, rep, strict=False):
-        t = a.header.stamp.sec + 1e-9 * a.header.stamp.nanosec  # (model time in lockstep)
+        t = stamp_seconds(a.header.stamp)  # (model time in lockstep)
         _close(d, t, "chainage_m", a.chainage_m, b.chainage_m, tol.chainage_m)
         _close(d, t, "speed_mps", a.speed_mps, b.speed_mps, tol.speed_mps)
     if len(rec) != len(rep):
         longer = rec if len(rec) > len(rep) else rep
         m = longer[min(len(rec), len(rep))]
-        t = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+        t = stamp_seconds(m.header.stamp)
         d.diverged(t, "message count", len(rec), len(rep), math.inf)
     return d
 
