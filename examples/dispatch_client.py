@@ -108,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     }
 
     def on_advisory(a) -> None:
+        state["alive"] = True  # a writer exists (its liveliness event may come later)
         bad = auth.problem(a, expected=f"safety:{args.train}", channel=args.topic)
         if bad:  # not the safety node's: what it says is not known, so it is a STOP
             emit("unauthenticated", problem=bad, **advisory_fields(a))

@@ -187,14 +187,14 @@ def test_running_mean_baseline_removes_an_offset_and_survives_a_nan():
 def test_a_server_lost_mid_stream_gives_gaps_in_time_and_the_feed_comes_back(silence):
     """Datalogger records (512-byte Steim-2, ~100-200 samples, channels out of step) from a
     server that is killed (connections reset, nothing listening) or falls silent (stopped,
-    its connection open: the keepalive finds it) 2.5 s into an 8 s feed and comes back 2 s
+    its connection open: the keepalive finds it) 2.5 s into a 9 s feed and comes back 3.5 s
     later:
     the feed says why it is down, the outage's blocks go out as GAP while the server is
     still down (in time, not when data resume), the client reconnects, OK blocks follow, and
     every block of every station goes out once. (How soon: `tstbi bench --live`.)"""
     from tstbi_ros.bench.live import live_figures, run_live_feed
 
-    run = run_live_feed(8.0, kill_at_s=2.5, restart_after_s=2.0, silence=silence, guard_s=600)
+    run = run_live_feed(9.0, kill_at_s=2.5, restart_after_s=3.5, silence=silence, guard_s=600)
     figures = live_figures(run)
     expected_error = "nothing for" if silence else "connection"
     assert expected_error in figures["error"], run.errors
@@ -206,5 +206,5 @@ def test_a_server_lost_mid_stream_gives_gaps_in_time_and_the_feed_comes_back(sil
         if b.x.size:
             by_station.setdefault(b.station_id, []).append(b.first_sample_index)
     for sid, firsts in by_station.items():
-        assert firsts == list(range(0, 800, 10)), sid  # each block once, in order
+        assert firsts == list(range(0, 900, 10)), sid  # each block once, in order
     assert 100 <= figures["record_samples"]["median"] <= 140, figures["record_samples"]
