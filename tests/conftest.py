@@ -32,8 +32,12 @@ _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 _offset = int(_worker[2:]) if _worker[2:].isdigit() else 0
 # One domain per pytest-xdist worker, 60..99: clear of the demo's domain (17, which the
 # Makefile exports) and of Fast DDS's ephemeral-port range (> ~101). Always set, so that two
-# workers, or the suite and a demo, never see each other's topics.
-os.environ["ROS_DOMAIN_ID"] = str(60 + (_offset % 40))
+# workers, or the suite and a demo, never see each other's topics. A second suite on the same
+# machine takes another base (TSTBI_TEST_DOMAIN_BASE=20: domains 20..59).
+_base = int(os.environ.get("TSTBI_TEST_DOMAIN_BASE", "60"))
+if not (_base >= 0 and _base + 39 <= 101) or _base <= 17 < _base + 40:
+    raise SystemExit(f"TSTBI_TEST_DOMAIN_BASE={_base}: base..base+39 must be in 0..101 without 17")
+os.environ["ROS_DOMAIN_ID"] = str(_base + (_offset % 40))
 os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix=f"tstbi-roslog-{_worker}-")
 os.environ["PYTHONUNBUFFERED"] = "1"
 

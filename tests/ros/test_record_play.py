@@ -385,7 +385,14 @@ def test_the_recorder_stores_every_offered_qos_field_and_the_player_offers_them(
     finally:
         rec.p.send_signal(signal.SIGINT)
         rec.p.wait(HANG_S)
+        node.destroy_publisher(pub)
         node.destroy_node()
+    # the writer is gone before the client starts (its transient-local sample would reach it)
+    probe = rclpy.create_node("qos_probe")
+    try:
+        wait_until(lambda: probe.count_publishers("/speed_advisory") == 0, "the writer gone")
+    finally:
+        probe.destroy_node()
     assert [m.sequence for m in read_messages(bag, "/speed_advisory")] == [0, 1, 2, 3]
     profile = BagReader(bag).topics["/speed_advisory"].offered_qos_profiles[0]
     assert profile["liveliness"] == "automatic"
