@@ -182,3 +182,48 @@ def test_signing_sets_the_authentication_fields_and_any_change_is_found(keys):
     assert "replayed" in receiver.problem(m, **check)
     assert "not 'station:GM08'" in receiver.problem(m, expected="station:GM08", channel="/x")
     assert MessageAuth("").problem(m, **check) == ""  # unauthenticated: nothing verified
+
+
+def test_a_train_response_becomes_the_cores_sample_field_for_field():
+    """Every array and rule of a TrainResponse reaches the safety core's ResponseSample (each
+    filled with values of its own, so a field read from the wrong one shows)."""
+    from tstbi_msgs.msg import TrainResponse
+
+    from tstbi_ros.ros.convert import response_sample
+
+    msg = TrainResponse()
+    msg.model_time_s, msg.train_chainage_m, msg.speed_mps, msg.n_cars = 1.25, 42.0, 80.0, 2
+    arrays = {}
+    k = 0
+    for name, kind in msg.get_fields_and_field_types().items():
+        if kind == "sequence<double>":
+            k += 1
+            arrays[name] = [float(k), float(k) + 0.5]
+            setattr(msg, name, arrays[name])
+    msg.wheel_climbing = [1, 0]
+    msg.force_lowpass_hz, msg.sliding_window_m, msg.wheel_load_floor = 20.0, 2.0, 0.1
+    s = response_sample(msg)
+    assert (s.t_s, s.chainage_m, s.speed_mps, s.n_cars) == (1.25, 42.0, 80.0, 2)
+    pairs = {
+        "p_n": "wheel_vertical_force_n",
+        "q_n": "wheel_lateral_force_n",
+        "p_static_n": "wheel_static_load_n",
+        "h_n": "wheelset_lateral_force_n",
+        "carbody_y_mps2": "carbody_accel_lateral_mps2",
+        "carbody_z_mps2": "carbody_accel_vertical_mps2",
+    }
+    for field, name in pairs.items():
+        assert getattr(s, field).tolist() == arrays[name], field
+    ev = s.evaluated
+    got = [np.asarray(v).tolist() for v in vars(ev).values() if isinstance(v, np.ndarray)]
+    for name in (
+        "derailment_factor_2m",
+        "derailment_factor_2m_peak",
+        "wheel_unloading_lp",
+        "wheel_unloading_lp_peak",
+        "wheelset_lateral_force_2m_n",
+        "wheelset_lateral_force_2m_peak_n",
+    ):
+        assert arrays[name] in got, name
+    assert [1, 0] in got
+    assert tuple(v for v in vars(ev).values() if isinstance(v, float)) == (20.0, 2.0, 0.1)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from tstbi_msgs.msg import (
     EarthquakeAlert,
@@ -19,13 +20,15 @@ from tstbi_msgs.msg import (
     SafetyIndex,
     SafetyIndices,
     SpeedAdvisory,
+    TrainResponse,
     TrainState,
 )
 
 from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.control.braking import BrakingParams
+from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.safety.advisory import Advisory
-from tstbi_ros.safety.indices import IndexState
+from tstbi_ros.safety.indices import IndexState, ResponseSample
 
 
 def seconds(stamp) -> float:
@@ -191,3 +194,32 @@ def braking_of(msg: TrainState) -> BrakingParams | None:
         )
     except ValueError:
         return None
+
+
+def response_sample(msg: TrainResponse) -> ResponseSample:
+    """The safety core's view of a TrainResponse: its 16 per-wheel / per-car arrays and the
+    evaluation rules the simulator applied (low-pass, sliding window, wheel-load floor)."""
+    return ResponseSample(
+        t_s=float(msg.model_time_s),
+        chainage_m=float(msg.train_chainage_m),
+        speed_mps=float(msg.speed_mps),
+        n_cars=int(msg.n_cars),
+        p_n=np.asarray(msg.wheel_vertical_force_n, dtype=float),
+        q_n=np.asarray(msg.wheel_lateral_force_n, dtype=float),
+        p_static_n=np.asarray(msg.wheel_static_load_n, dtype=float),
+        h_n=np.asarray(msg.wheelset_lateral_force_n, dtype=float),
+        carbody_y_mps2=np.asarray(msg.carbody_accel_lateral_mps2, dtype=float),
+        carbody_z_mps2=np.asarray(msg.carbody_accel_vertical_mps2, dtype=float),
+        evaluated=Evaluated(
+            np.asarray(msg.derailment_factor_2m, dtype=float),
+            np.asarray(msg.derailment_factor_2m_peak, dtype=float),
+            np.asarray(msg.wheel_unloading_lp, dtype=float),
+            np.asarray(msg.wheel_unloading_lp_peak, dtype=float),
+            np.asarray(msg.wheelset_lateral_force_2m_n, dtype=float),
+            np.asarray(msg.wheelset_lateral_force_2m_peak_n, dtype=float),
+            np.asarray(msg.wheel_climbing, dtype=np.uint8),
+            float(msg.force_lowpass_hz),
+            float(msg.sliding_window_m),
+            float(msg.wheel_load_floor),
+        ),
+    )

@@ -31,7 +31,6 @@ import math
 import threading
 import time
 
-import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import (
@@ -51,7 +50,6 @@ from tstbi_ros.datafiles import DataFileError
 from tstbi_ros.groundmotion.blockcheck import FOUND_INVALID_ON_RECEIPT, is_end_marker
 from tstbi_ros.groundmotion.blocktime import BlockClock
 from tstbi_ros.groundmotion.station_input import CONFLICT
-from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.auth import MessageAuth
 from tstbi_ros.ros.convert import (
@@ -59,6 +57,7 @@ from tstbi_ros.ros.convert import (
     braking_of,
     indices_message,
     not_served_advisory,
+    response_sample,
     seconds,
     stamp_age_s,
 )
@@ -74,7 +73,7 @@ from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider, LookaheadRequest
 from tstbi_ros.safety.ground import StationRecords
-from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
+from tstbi_ros.safety.indices import SafetyMonitor
 from tstbi_ros.safety.instant import load_instant_advice
 from tstbi_ros.safety.policy import LEVEL_NAMES, load_policy
 from tstbi_ros.safety.triggers import (
@@ -362,30 +361,7 @@ class SafetyNode(Node):
             self._response(msg)
 
     def _response(self, msg: TrainResponse) -> None:
-        sample = ResponseSample(
-            t_s=float(msg.model_time_s),
-            chainage_m=float(msg.train_chainage_m),
-            speed_mps=float(msg.speed_mps),
-            n_cars=int(msg.n_cars),
-            p_n=np.asarray(msg.wheel_vertical_force_n, dtype=float),
-            q_n=np.asarray(msg.wheel_lateral_force_n, dtype=float),
-            p_static_n=np.asarray(msg.wheel_static_load_n, dtype=float),
-            h_n=np.asarray(msg.wheelset_lateral_force_n, dtype=float),
-            carbody_y_mps2=np.asarray(msg.carbody_accel_lateral_mps2, dtype=float),
-            carbody_z_mps2=np.asarray(msg.carbody_accel_vertical_mps2, dtype=float),
-            evaluated=Evaluated(
-                np.asarray(msg.derailment_factor_2m, dtype=float),
-                np.asarray(msg.derailment_factor_2m_peak, dtype=float),
-                np.asarray(msg.wheel_unloading_lp, dtype=float),
-                np.asarray(msg.wheel_unloading_lp_peak, dtype=float),
-                np.asarray(msg.wheelset_lateral_force_2m_n, dtype=float),
-                np.asarray(msg.wheelset_lateral_force_2m_peak_n, dtype=float),
-                np.asarray(msg.wheel_climbing, dtype=np.uint8),
-                float(msg.force_lowpass_hz),
-                float(msg.sliding_window_m),
-                float(msg.wheel_load_floor),
-            ),
-        )
+        sample = response_sample(msg)
         envelope = ""  # what the message says of itself, beyond the sample's values
         age = 0.0 if self.lockstep else stamp_age_s(self, msg.header.stamp)
         if age > self.cfg.fail_safe.response_timeout_s:
