@@ -31,7 +31,6 @@ import sys
 import time
 
 SERVICE_WAIT_S = 5.0  # say once when the safety node's service is not there after this long
-LEVELS = {0: "PROCEED", 1: "CAUTION", 2: "REDUCE_SPEED", 3: "STOP"}
 
 
 def emit(event: str, **fields) -> None:
@@ -42,10 +41,17 @@ def emit(event: str, **fields) -> None:
     print(json.dumps({"event": event, "t": round(time.time(), 3), **clean}), flush=True)
 
 
+def level_name(level: int) -> str:
+    """SpeedAdvisory.level by its name in the message (an unknown code as its number)."""
+    from tstbi_ros.codes import AdvisoryLevel
+
+    return AdvisoryLevel(level).name if level in set(AdvisoryLevel) else str(level)
+
+
 def advisory_fields(a) -> dict:
     return {
         "sequence": int(a.sequence),
-        "level": LEVELS.get(int(a.level), str(a.level)),
+        "level": level_name(int(a.level)),
         "target_speed_kmh": float(a.target_speed_mps) * 3.6,
         "latched": bool(a.latched),
         "reason": a.reason,

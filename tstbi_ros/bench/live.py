@@ -26,6 +26,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -134,13 +135,7 @@ def run_live_feed(
         key=lambda r: (r.due_s, r.station, r.channel),
     )
     run = LiveRun(start_s=start, fs=fs)
-    import io
-
-    import obspy
-
-    run.record_samples = [
-        obspy.read(io.BytesIO(r.data), format="MSEED")[0].stats.npts for r in records
-    ]
+    run.record_samples = [r.samples for r in records]
     inv = _inventory([st for st, _ in streams], fs, start)
     server = SeedLinkServer(records, epoch=epoch)
     server.__enter__()
@@ -163,8 +158,6 @@ def run_live_feed(
             for st, _ in streams
         ],
     }
-    from pathlib import Path
-
     src = build_live_source(doc, "bench-live.toml", Path("."))
     asm = LiveAssembler(src, inv)
     feed = SeedLinkFeed(src.server, src.stations)

@@ -39,6 +39,7 @@ class Record:
     location: str
     channel: str
     data: bytes  # 512 bytes
+    samples: int  # how many it holds
 
 
 def _restamped(stream, start):
@@ -76,7 +77,11 @@ def records_of(stream, samples_per_record: int = 40, start=None) -> list[Record]
             assert len(data) == RECORD_BYTES, f"{tr.id}: {len(data)} bytes for one record"
             end = chunk.stats.starttime + chunk.stats.npts * chunk.stats.delta
             s = tr.stats
-            out.append(Record(end - t0, s.network, s.station, s.location, s.channel, data))
+            out.append(
+                Record(
+                    end - t0, s.network, s.station, s.location, s.channel, data, chunk.stats.npts
+                )
+            )
     out.sort(key=lambda r: (r.due_s, r.station, r.channel))
     return out
 
@@ -103,7 +108,9 @@ def datalogger_records(stream, start=None) -> list[Record]:
             rec = obspy.read(io.BytesIO(data), format="MSEED")[0]
             end = rec.stats.starttime + rec.stats.npts * rec.stats.delta
             s = tr.stats
-            out.append(Record(end - t0, s.network, s.station, s.location, s.channel, data))
+            out.append(
+                Record(end - t0, s.network, s.station, s.location, s.channel, data, rec.stats.npts)
+            )
     out.sort(key=lambda r: (r.due_s, r.station, r.channel))
     return out
 
