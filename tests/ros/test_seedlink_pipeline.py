@@ -119,7 +119,7 @@ class _Decided:
         self.node.destroy_node()
 
 
-def _run(tmp_path, spawn, name, scenario, policy=""):
+def _run(tmp_path, spawn, name, scenario, policy="", gm_params=()):
     bag = tmp_path / name
     rec = spawn("record", "-o", str(bag), "/speed_advisory", "/train_response", "/diagnostics")
     wait_for_text(rec, "recording")
@@ -156,6 +156,7 @@ def _run(tmp_path, spawn, name, scenario, policy=""):
         "min_subscribers:=2",  # the simulator and the safety node
         "-p",
         f"wait_for_subscribers_s:={HANG_S}",
+        *(a for kv in gm_params for a in ("-p", kv)),
     )
     try:
         assert gm.wait() == 0, gm.output()
@@ -241,3 +242,44 @@ def test_a_live_station_falling_silent_during_an_alert_stops_the_train(tmp_path,
     assert "GM08" in first.reason or "TrainResponse" in first.reason
     after = adv[adv.index(first) :]
     assert all(a.level == 3 for a in after)  # latched: nothing below STOP once stopped
+
+
+def test_a_seedlink_server_killed_during_an_alert_stops_the_train(tmp_path, spawn):
+    """Fault case on the live path: the server is killed (every connection reset, nothing
+    listening) 2.3 s into the feed, after the alerts. The ground-motion node says so on
+    /diagnostics (ERROR) and sends the stations' blocks on as GAP while the sample clock runs
+    (its run ends after duration_s of samples); the safety node stops the train for the lost
+    input - a latched STOP - and nothing below STOP comes after it."""
+    import threading
+
+    files, streams = _station_files(tmp_path)
+    records = sorted(
+        (r for s in streams for r in records_of(s)), key=lambda r: (r.due_s, r.station, r.channel)
+    )
+    with SeedLinkServer(records, rate=1.0) as server:
+
+        def kill() -> None:
+            wait_until(lambda: server.sent > 0, "the first record sent")
+            time.sleep(2.3)
+            server.kill()
+
+        killer = threading.Thread(target=kill, daemon=True)
+        killer.start()
+        _replay, live = _scenarios(tmp_path, files, server.address)
+        adv, resp, diags, log = _run(
+            tmp_path, spawn, "live", live, gm_params=(f"duration_s:={SECONDS}",)
+        )
+        killer.join(HANG_S)
+    assert resp and "SeedLink 127.0.0.1" in log and "connection" in log, log[-2000:]
+    gm_errors = [
+        st.message
+        for m in diags
+        for st in m.status
+        if st.name.startswith("ground_motion: ") and st.level == 2
+    ]
+    assert any("SeedLink" in text for text in gm_errors), gm_errors
+    stops = [a for a in adv if a.level == 3]
+    assert stops and stops[0].latched, [(a.level, a.reason) for a in adv]
+    after = adv[adv.index(stops[0]) :]
+    assert all(a.level == 3 for a in after), [(a.level, a.reason) for a in after]
+    assert all(a.level != 0 for a in adv)  # never PROCEED: the train is on the bridge
