@@ -3,6 +3,7 @@ outputs it records; a changed limit or model parameter fails the check with a re
 every bag opens in independent readers and is small."""
 
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -131,3 +132,38 @@ def test_a_changed_model_parameter_fails_the_check(tmp_path):
     assert not response["agrees"]
     assert response["worst_field"].startswith("wheel_")
     assert response["worst_excess"] > 1.0
+
+
+def _launched_pids(log: Path) -> dict[str, int]:
+    """Node name -> pid, from the launcher's "started NAME (NODE), pid N" lines."""
+    pids = {}
+    for line in log.read_text().splitlines() if log.is_file() else []:
+        if line.startswith("[launch] started ") and ", pid " in line:
+            pids[line.split()[2]] = int(line.rsplit(" ", 1)[1])
+    return pids
+
+
+@pytest.mark.slow
+def test_a_lockstep_replay_agrees_however_long_its_nodes_are_held_off_the_cpu(tmp_path, spawn):
+    """A replay is clocked by the model: each node stopped (SIGSTOP) for 2 s in turn, longer
+    than the advisory's 1 s liveliness lease live, changes nothing (a loaded CI machine once
+    made the replayed train brake on a lapsed lease)."""
+    import os
+    import signal
+
+    from conftest import wait_until
+
+    keep = tmp_path / "keep"
+    replay = spawn("replay", str(BAGS / "knet_weak"), "--check", "--keep", str(keep))
+    log = keep / "replay.log"
+    wait_until(lambda: "advisory #0" in (log.read_text() if log.is_file() else ""), "train up")
+    pids = _launched_pids(log)
+    for name in ("safety", "simulator", "train"):
+        os.kill(pids[name], signal.SIGSTOP)
+        time.sleep(2.0)
+        os.kill(pids[name], signal.SIGCONT)
+        if name == "safety":  # held while the pipeline ran, not after it
+            assert "lockstep: played" not in log.read_text()
+    assert replay.wait() == 0, replay.output() + log.read_text()[-3000:]
+    assert "liveliness" not in log.read_text()
+    assert "the replay agrees with the record" in replay.output()

@@ -49,14 +49,16 @@ ADVISORY_QOS = QoSProfile(
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(seconds=ADVISORY_LEASE_S),
 )
-# The same, deep enough that a lockstep replay (tstbi_ros.ros.lockstep) loses none of them.
+# A lockstep replay (tstbi_ros.ros.lockstep): deep enough to lose none of them, and no lease.
+# A replay is clocked by the model, never the wall clock; a lease is wall-clock time, and a
+# loaded machine that kept the safety node off the CPU for 1 s made the replayed train brake
+# on "liveliness lost" (the writer is still noticed when it goes: its reader count drops).
 LOCKSTEP_ADVISORY_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
     liveliness=LivelinessPolicy.AUTOMATIC,
-    liveliness_lease_duration=Duration(seconds=ADVISORY_LEASE_S),
 )
 
 

@@ -10,6 +10,7 @@ Fail-safe: an advisory it cannot understand (unknown level, a REDUCE_SPEED targe
 a speed) is taken as STOP; so is the loss of the advisory's publisher - the safety node's
 writer offers liveliness with a lease of ``ros.qos.ADVISORY_LEASE_S`` (1 s), and when no live
 writer is left (the node exited, or was killed and missed its lease) the train brakes to a stop.
+In lockstep the writer offers no lease (a replay knows no wall clock): only its going counts.
 """
 
 from __future__ import annotations
