@@ -166,4 +166,5 @@ def test_a_lockstep_replay_agrees_however_long_its_nodes_are_held_off_the_cpu(tm
             assert "lockstep: played" not in log.read_text()
     assert replay.wait() == 0, replay.output() + log.read_text()[-3000:]
     assert "liveliness" not in log.read_text()
+    assert "normal priority (lockstep replay)" in log.read_text()  # none runs flat out at RT
     assert "the replay agrees with the record" in replay.output()

@@ -138,6 +138,12 @@ def raise_priority(kind: str, priority: int) -> str:
         return "normal priority (neither real-time nor a lower nice value allowed)"
 
 
+def _runs_lockstep(argv: list[str]) -> bool:
+    """Whether ``--ros-args`` set ``lockstep:=true`` (read before rclpy parses them: the
+    priority is set before the DDS threads start)."""
+    return any(a.replace(" ", "").lower() == "lockstep:=true" for a in argv)
+
+
 def deliver_pending(node, timeout_s: float = 2.0) -> list[str]:
     """Wait (at most ``timeout_s`` in all) until every reliable subscriber has acknowledged
     what ``node`` published: a node that exits right after its last publish (the simulator at
@@ -167,7 +173,10 @@ def run_node(kind: str, argv: list[str]) -> int:
         _log_error(str(exc.args[0]))
         return EXIT_USAGE
     priority = getattr(cls, "REALTIME_PRIORITY", None)
-    got = raise_priority(kind, priority) if priority else ""
+    if priority and _runs_lockstep(argv):  # clocked by the model: nothing to keep up with,
+        got = "normal priority (lockstep replay)"  # and a flat-out run would starve the rest
+    else:
+        got = raise_priority(kind, priority) if priority else ""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
