@@ -21,7 +21,6 @@ cleanly the launcher exits 0. Children get SIGTERM if the launcher itself dies.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import signal
 import subprocess
@@ -32,6 +31,7 @@ from dataclasses import dataclass
 
 from tstbi_ros.ros.env import DISCOVERY_VAR, PROFILES_VAR, dds_profile
 from tstbi_ros.ros.launch_config import LaunchConfig, NodeSpec
+from tstbi_ros.ros.params import parameter_arguments
 
 EXIT_OK = 0
 EXIT_NODE_FAILED = 1
@@ -59,9 +59,7 @@ def ros_arguments(spec: NodeSpec) -> list[str]:
             "-r",
             f"__ns:={spec.namespace if spec.namespace.startswith('/') else '/' + spec.namespace}",
         ]
-    for key, value in spec.parameters.items():
-        args += ["-p", f"{key}:={json.dumps(value)}"]
-    return args
+    return args + parameter_arguments(spec.parameters)
 
 
 def child_environment(config: LaunchConfig) -> dict[str, str]:

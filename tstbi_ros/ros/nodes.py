@@ -12,7 +12,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from typing import Any
 
 from tstbi_ros.ros.env import ensure_localhost_discovery
 
@@ -44,7 +44,8 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 
 
-def node_class(kind: str) -> Callable:
+def node_class(kind: str) -> Any:
+    """The node class of ``kind`` (imported only now: each pulls in its own stack)."""
     if kind not in NODE_KINDS:
         raise KeyError(f"unknown node {kind!r}; known nodes: {', '.join(sorted(NODE_KINDS))}")
     module, cls = NODE_KINDS[kind]

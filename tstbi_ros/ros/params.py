@@ -7,6 +7,7 @@ parameter, the value and what was expected.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Callable, Sequence
@@ -210,3 +211,8 @@ def non_negative(value: float) -> str | None:
 
 def non_empty(value: str) -> str | None:
     return None if value else "must not be empty"
+
+
+def parameter_arguments(params: dict) -> list[str]:
+    """``-p key:=value ...`` for ``params`` (values as JSON, which rcl parses as YAML)."""
+    return [a for key, value in params.items() for a in ("-p", f"{key}:={json.dumps(value)}")]

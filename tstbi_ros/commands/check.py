@@ -1,0 +1,64 @@
+"""``tstbi check``: calibration checks of the safety core (the reliability estimator)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from tstbi_ros import jsonout
+from tstbi_ros.exitcodes import EXIT_OK, EXIT_USAGE
+
+
+def register(sub) -> None:
+    p = sub.add_parser("check", help="calibration checks of the safety core")
+    check_sub = p.add_subparsers(dest="check_command", required=True)
+    q = check_sub.add_parser(
+        "reliability",
+        help="Monte Carlo calibration of the online first-passage reliability",
+    )
+    q.add_argument("--paths", type=int, default=2000, help="sample paths per case")
+    q.add_argument("--quick", action="store_true", help="one barrier level (3 sigma)")
+    q.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=run)
+
+
+def run(ns: argparse.Namespace, extra: list[str]) -> int:
+    from tstbi_ros.safety.calibration import calibration
+
+    if ns.paths < 100:
+        print("tstbi check reliability: --paths must be >= 100", file=sys.stderr)
+        return EXIT_USAGE
+    res = calibration(n_paths=ns.paths, quick=ns.quick)
+    if ns.json:
+        print(jsonout.dumps(res))
+        return EXIT_OK
+    print(f"{res['estimator']}; {res['paths_per_case']} paths per case, horizon 5 s")
+
+    def signed(v: float | None) -> str:
+        return "none (no bin >= 0.9)" if v is None else f"{v:+.4f}"
+
+    for case in res["cases"]:
+        print(f"{case['case']}: {case['unknown']} of {case['predictions']} predictions unknown")
+        for b in case["bins"]:
+            lo, hi = b["interval95"]
+            print(
+                f"  predicted R in [{b['bin'][0]:.3g}, {b['bin'][1]:.3g}): "
+                f"mean {b['predicted']:.4f}, survived {b['observed']:.4f} "
+                f"[{lo:.4f}, {hi:.4f}] of {b['count']}"
+            )
+    print(
+        f"worst margin (observed - predicted, bins >= 0.9): {signed(res['worst_margin'])}; "
+        f"against the 95 % upper bound {signed(res['worst_margin_upper95'])}"
+        f" ({'conservative' if res['conservative'] else 'NOT conservative'})"
+    )
+    print(
+        "for information, modulated processes without their modulation function: worst "
+        f"margin {signed(res['modulation_unknown_worst_margin'])}"
+    )
+    pt = res["point_estimate"]
+    print(
+        f"the point estimate (no bound; the safety node runs the {res['node_estimator']} "
+        f"estimator): worst margin {signed(pt['worst_margin'])}, against the 95 % upper bound "
+        f"{signed(pt['worst_margin_upper95'])}"
+    )
+    return EXIT_OK
