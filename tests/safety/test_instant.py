@@ -119,7 +119,7 @@ def _feed(d, records, k, t, accel_y):
 def test_an_alert_gets_the_tables_target_at_once_and_the_what_ifs_replace_it():
     _cfg, records, d = _decider(fake_table())
     _feed(d, records, 0, 0.05, 0.1 * G)
-    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
+    d.alert_seen(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
     adv = d.decide(0.06)
     assert adv.level == REDUCE_SPEED and adv.target_speed_mps == pytest.approx(250 / 3.6)
     assert INSTANT_CAUSE in adv.causes and adv.reason.startswith("instant table")
@@ -140,7 +140,7 @@ def test_an_alert_gets_the_tables_target_at_once_and_the_what_ifs_replace_it():
 def test_what_ifs_finding_the_speed_safe_end_the_tables_reduction():
     _cfg, records, d = _decider(fake_table())
     _feed(d, records, 0, 0.05, 0.1 * G)
-    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
+    d.alert_seen(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
     assert INSTANT_CAUSE in d.decide(0.06).causes
     d.lookahead_result(300 / 3.6, [WhatIf(300 / 3.6, {}, True, 0.2, current=True)], 0.07)
     adv = d.decide(0.1)  # CAUTION, from which the hold time runs to PROCEED (as without it)
@@ -148,7 +148,7 @@ def test_what_ifs_finding_the_speed_safe_end_the_tables_reduction():
     # a search begun before the alert does not count as its answer
     _cfg, records, d = _decider(fake_table())
     _feed(d, records, 0, 0.05, 0.1 * G)
-    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
+    d.alert_seen(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
     d.decide(0.06)
     d.lookahead_result(300 / 3.6, [WhatIf(300 / 3.6, {}, True, 0.2, current=True)], 0.04)
     assert INSTANT_CAUSE in (d.decide(0.1) or d.policy.current).causes
@@ -165,7 +165,7 @@ def test_no_alert_no_table_target():
 def test_a_train_the_table_has_slowed_keeps_its_target_until_the_what_ifs_answer():
     _cfg, records, d = _decider(fake_table(), lookahead=False)
     _feed(d, records, 0, 0.05, 0.2 * G)
-    d.alert(AlertSeen("accel_threshold", "A", 0.2 * G, 4.0, received_s=0.06))
+    d.alert_seen(AlertSeen("accel_threshold", "A", 0.2 * G, 4.0, received_s=0.06))
     assert d.decide(0.06).target_speed_mps == pytest.approx(40 / 3.6)
     records.add("A", 10, np.zeros(10), np.full(10, 0.2 * G), np.zeros(10))
     d.ground("A", True, False, 0.1)
@@ -199,7 +199,7 @@ def test_the_lateral_peak_is_read_on_the_sample_clock():
 def test_an_alert_acts_from_its_trigger_time_on_the_sample_clock():
     _cfg, records, d = _decider(fake_table())
     _feed(d, records, 0, 0.05, 0.1 * G)
-    d.alert(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06, trigger_model_s=0.09))
+    d.alert_seen(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06, trigger_model_s=0.09))
     assert d.instant_answer() is None  # received before the model reached its trigger time
     _feed(d, records, 10, 0.1, 0.1 * G)
     assert d.instant_answer().target_mps == pytest.approx(250 / 3.6)

@@ -21,7 +21,7 @@ def _decider():
     cfg = load_policy()
     records = StationRecords([("A", 0.0)], FS)
     d = Decider(cfg, records, None, lookahead_available=True)
-    d.alert(AlertSeen("accel_threshold", "A", 0.5, 4.0, received_s=0.0))
+    d.alert_seen(AlertSeen("accel_threshold", "A", 0.5, 4.0, received_s=0.0))
     return cfg, records, d
 
 
@@ -39,10 +39,10 @@ def test_a_search_is_asked_again_when_the_recorded_motion_has_grown():
     assert first is not None and first.t_s == 1.0
     _block(records, 10, 0.49)  # +22 %: within the period, not grown enough
     assert d._lookahead_due(SimpleNamespace(t_s=1.5, chainage_m=50.0, speed_mps=80.0), 1.5) is None
-    d.lookahead_busy = True  # a search runs: nothing new is started under it
+    d.lookahead_busy = True  # a search runs (as response() marks it): nothing new under it
     _block(records, 20, 0.6)  # +50 %
     assert d._lookahead_due(SimpleNamespace(t_s=1.6, chainage_m=58.0, speed_mps=80.0), 1.6) is None
-    d.lookahead_busy = False  # it has answered: the grown motion is searched at once
+    d.lookahead_failed()  # it is over: the grown motion is searched at once
     again = d._lookahead_due(SimpleNamespace(t_s=1.7, chainage_m=66.0, speed_mps=80.0), 1.7)
     assert again is not None and again.t_s == 1.7
     # and then the period holds again while the motion stays

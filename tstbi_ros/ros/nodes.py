@@ -59,6 +59,11 @@ def _log_error(text: str) -> None:
 _STOP = threading.Event()
 
 
+def stop_requested() -> bool:
+    """Whether SIGINT/SIGTERM has asked this process to end."""
+    return _STOP.is_set()
+
+
 def install_stop_handlers() -> None:
     """SIGINT/SIGTERM ask the spin loop to end; the nodes are then destroyed while their
     context is still valid, and only then is it shut down. (rclpy's own handlers shut the

@@ -40,8 +40,6 @@ from tstbi_ros.safety.instant import InstantAdvice
 from tstbi_ros.safety.policy import PolicyConfig
 from tstbi_ros.safety.triggers import (
     TRIGGER_NAMES,
-    AlertSeen,
-    alert_arrival_s,
 )
 
 RESPONSE_EVERY = steps_per(RESPONSE_INTERVAL_S, DEFAULT_DT_S)  # the simulator node's rate
@@ -135,7 +133,12 @@ def run_closed_loop(
     # the safety node's decision loop, on model time: every input is "received" at the model
     # time of the sample it carries, so nothing is ever late or silent here
     decider = Decider(
-        policy, records, monitor, lookahead_available=lookahead is not None, instant=instant
+        policy,
+        records,
+        monitor,
+        lookahead_available=lookahead is not None,
+        instant=instant,
+        bridge_end_m=s.bridge_end_m,
     )
     tail_offset = consist.axle_offsets_m[-1]
     bridge_end = s.bridge_end_m
@@ -144,26 +147,13 @@ def run_closed_loop(
     n_end = round(duration_s * fs)
     for b in blocks(scenario, max_samples=n_end + scenario.block_samples):
         t_block = (b.first_sample_index + b.x.size - 1) / fs
-        offer = records.add(b.station_id, b.first_sample_index, b.x, b.y, b.z)
-        decider.ground(b.station_id, offer.accepted, b.end_of_stream, t_block)
+        decider.ground_block(
+            b.station_id, b.first_sample_index, b.x, b.y, b.z, end_of_stream=b.end_of_stream
+        )
         for a in detectors[b.station_index].update(b.x, b.y, b.z):
-            arrival = alert_arrival_s(
-                a.sample_index / fs,
-                b.station_index,
-                tuple(ch for _, ch in stations),
-                scenario.wave_delays_s,
-                bridge_end,
-            )
+            fired = a.sample_index / fs
             decider.alert(
-                AlertSeen(
-                    TRIGGER_NAMES[a.trigger],
-                    b.station_id,
-                    a.pga_mps2,
-                    a.jma_intensity,
-                    arrival,
-                    t_block,
-                    a.sample_index / fs,
-                )
+                TRIGGER_NAMES[a.trigger], b.station_id, a.pga_mps2, a.jma_intensity, fired, t_block
             )
         engine.add_block(b.station_id, b.first_sample_index, b.y, b.z)
         if b.station_index != len(stations) - 1:
@@ -175,7 +165,9 @@ def run_closed_loop(
             sample = ResponseSample.from_step(
                 o, engine.path.speed(o.t_s), consist.n_cars, p_static
             )
-            request = decider.response(sample, o.t_s, status=engine.status, detail=engine.detail)
+            request = decider.response(
+                sample, o.t_s, status=engine.status, detail=engine.detail
+            ).lookahead
             if request is not None and instant is not None and decider.alerts:
                 pga = records.peak_lateral_until_mps2(o.t_s)
                 answer = instant.answer(sample.speed_mps, pga)

@@ -15,11 +15,13 @@ gets the table's REDUCE_SPEED target at once, until the first what-if answer beg
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from tstbi_ros.codes import ResponseStatus
 from tstbi_ros.control.braking import BrakingParams
+from tstbi_ros.groundmotion.station_input import CONFLICT, Offer
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import IndexState, ResponseSample, SafetyMonitor
@@ -28,6 +30,7 @@ from tstbi_ros.safety.policy import CAUTION, PolicyConfig
 from tstbi_ros.safety.triggers import (
     AlertSeen,
     Health,
+    alert_arrival_s,
     alert_conditions,
     assessment_conditions,
     health_conditions,
@@ -56,7 +59,24 @@ class LookaheadRequest:
     braking: BrakingParams | None = None  # the train's, as its TrainStates say; None: packaged
 
 
+@dataclass(frozen=True)
+class ResponseOutcome:
+    """What became of a model response: ``problem`` why it was not trusted ('' when it
+    was); ``evaluated`` its indices computed (trusted, and a limit set to apply);
+    ``lookahead`` the target-speed search to start now, if one is due (the decider counts
+    the look-ahead busy until :meth:`Decider.lookahead_result` or
+    :meth:`Decider.lookahead_failed`)."""
+
+    problem: str = ""
+    evaluated: bool = False
+    lookahead: LookaheadRequest | None = None
+
+
 class Decider:
+    """The decision loop. ``clock`` maps the sample time an input carries (s) to the
+    driver's clock (the node: the wall clock live, the sample clock in lockstep; the closed
+    loop: model time itself); ``bridge_end_m`` places the stations for an alert's arrival."""
+
     def __init__(
         self,
         cfg: PolicyConfig,
@@ -66,8 +86,12 @@ class Decider:
         limit_error: str = "",
         lookahead_available: bool = False,
         instant: InstantAdvice | None = None,
+        bridge_end_m: float = math.inf,
+        clock: Callable[[float], float] = float,
     ) -> None:
         self.cfg = cfg
+        self.bridge_end_m = bridge_end_m
+        self.clock = clock
         self.records = records
         self.monitor = monitor  # None: no limit set (the limit error is said)
         self.limit_error = limit_error
@@ -107,9 +131,9 @@ class Decider:
         status: int = ResponseStatus.OK,
         detail: str = "",
         problem: str = "",
-    ) -> LookaheadRequest | None:
+    ) -> ResponseOutcome:
         """A model response (``problem``: what the driver found wrong with its envelope, e.g. a
-        stale stamp). Returns the look-ahead search to start now, if one is due."""
+        stale stamp): trusted or not, evaluated, and the look-ahead search due, if any."""
         self.last_response_at = now
         self.response_status, self.response_detail = int(status), detail
         problem = problem or sample.problem()
@@ -120,23 +144,48 @@ class Decider:
         self.response_problem = problem
         if problem or status == ResponseStatus.DIVERGED:
             self.index_conds = []
-            return None
+            return ResponseOutcome(problem)
         self.speed_mps = sample.speed_mps  # (checked finite by problem())
         self.last_model_time = self.model_time = sample.t_s
         if self.monitor is None:
             self.index_conds = []
-            return None
+            return ResponseOutcome()
         self._expire_alerts(now)
         try:
             self.states = self.monitor.update(sample)
         except ValueError as exc:  # sizes changed, irregular sampling: not trusted
             self.response_problem = str(exc)
             self.index_conds = []
-            return None
+            return ResponseOutcome(self.response_problem)
         self.index_conds = index_conditions(
             self.states, self.cfg, self.target_mps, self.alert_reached()
         )
-        return self._lookahead_due(sample, now)
+        request = self._lookahead_due(sample, now)
+        if request is not None:
+            self.lookahead_busy = True
+        return ResponseOutcome("", True, request)
+
+    def ground_block(
+        self,
+        station_id: str,
+        first_index: int,
+        x,
+        y,
+        z,
+        *,
+        end_of_stream: bool = False,
+        **offer,
+    ) -> Offer:
+        """A GroundMotion block offered to the records (``offer``: the records' keywords -
+        rate, quality, writer sequence); a block that contradicts one kept is a conflict.
+        The station is live while its blocks are taken, on the clock of its newest sample."""
+        got = self.records.add(station_id, first_index, x, y, z, **offer)
+        n = len(y) if got.accepted else 0
+        now = self.clock((first_index + n) / self.records.fs)
+        if got.kind == CONFLICT:
+            self.conflict(station_id, got.problem, now, noted=True)
+        self.ground(station_id, got.accepted, end_of_stream, now)
+        return got
 
     def ground(self, station_id: str, accepted: bool, ended: bool, now: float) -> None:
         """A GroundMotion block was offered to ``records`` (by the driver): a station is live
@@ -149,8 +198,33 @@ class Decider:
             self.records.end_station(station_id)
             self.gm_ended.add(station_id)
 
-    def alert(self, alert: AlertSeen) -> None:
-        """An earthquake alert (``alert.received_s`` on the driver's clock)."""
+    def alert(
+        self,
+        trigger: str,
+        station_id: str,
+        pga_mps2: float,
+        jma_intensity: float,
+        fired_model_s: float,
+        now: float,
+    ) -> AlertSeen:
+        """An earthquake alert from ``station_id``, fired at model time ``fired_model_s``
+        (NaN: unknown), received at ``now``: its motion reaches the bridge at the time
+        :func:`~tstbi_ros.safety.triggers.alert_arrival_s` gives from the stations' places."""
+        i = self.records.ids.index(station_id) if station_id in self.records.ids else None
+        arrival = math.nan
+        if i is None:  # a station not in the layout: its time means nothing here (at once)
+            fired_model_s = math.nan
+        elif math.isfinite(fired_model_s):
+            delays = None if self.records.delays is None else tuple(self.records.delays)
+            arrival = alert_arrival_s(
+                fired_model_s, i, tuple(self.records.chainages), delays, self.bridge_end_m
+            )
+        seen = AlertSeen(trigger, station_id, pga_mps2, jma_intensity, arrival, now, fired_model_s)
+        self.alert_seen(seen)
+        return seen
+
+    def alert_seen(self, alert: AlertSeen) -> None:
+        """An alert whose arrival is known (``alert.received_s`` on the driver's clock)."""
         self.alerts.append((alert.received_s, alert))
 
     def train_state(self, problem: str, now: float, braking: BrakingParams | None = None) -> None:
@@ -162,8 +236,13 @@ class Decider:
             self.last_train_at = now
             self.train_braking = braking
 
+    def lookahead_failed(self) -> None:
+        """The search asked for failed (the driver reports it): another may be asked for."""
+        self.lookahead_busy = False
+
     def lookahead_result(self, target_mps: float, tried: list, started_at: float) -> None:
         """A search has answered (``started_at``: when it began, on the driver's clock)."""
+        self.lookahead_busy = False
         self.target_mps = (
             target_mps if math.isnan(self.target_mps) else min(self.target_mps, target_mps)
         )
