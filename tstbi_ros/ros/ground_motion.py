@@ -32,7 +32,7 @@ from tstbi_ros.groundmotion.stream import blocks, due_time_s
 from tstbi_ros.ros.auth import MessageAuth
 from tstbi_ros.ros.convert import alert_message, fill_block_message
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
-from tstbi_ros.ros.params import Param, declare_parameters, non_negative, positive
+from tstbi_ros.ros.params import Param, at_least, declare_parameters, non_negative, positive
 from tstbi_ros.ros.worker import StreamWorker, wait_for_subscribers
 
 PARAMS = [
@@ -56,7 +56,7 @@ PARAMS = [
         "min_subscribers",
         1,
         "subscribers to wait for before streaming (the pipeline: recorder, simulator, safety)",
-        lambda v: None if v >= 0 else "must be >= 0",
+        non_negative,
     ),
     Param("report", "", "write a JSON pacing report here at the end"),
     Param(
@@ -69,7 +69,7 @@ PARAMS = [
         "ack_batch",
         20,
         "fast mode: blocks between acknowledgement waits",
-        lambda v: None if v >= 1 else "must be >= 1",
+        at_least(1),
     ),
 ]
 

@@ -174,33 +174,6 @@ def known_car_kinds(value: list[str]) -> str | None:
     return f"unknown car kind {unknown[0]!r}; {car_kinds()}" if unknown else None
 
 
-CARS = Param(
-    "cars",
-    [],
-    "car kinds front to back; empty: the Zeng et al. 2015 consist",
-    known_car_kinds,
-    car_kinds,
-)
-
-
-# How a receiver of GroundMotion takes a station's stream (the simulator and the safety node
-# must agree; see tstbi_ros.groundmotion.station_input).
-STATION_INPUT = [
-    Param(
-        "reorder_window_s",
-        0.1,
-        "a block ahead of the next expected waits this long (of samples) for the missing one",
-        lambda v: None if v >= 0 else "must be >= 0",
-    ),
-    Param(
-        "recovery_hold_s",
-        2.0,
-        "a station is trusted again after this much valid data (s of samples)",
-        lambda v: None if v >= 0 else "must be >= 0",
-    ),
-]
-
-
 def positive(value: float) -> str | None:
     return None if value > 0 else "must be > 0"
 
@@ -211,6 +184,55 @@ def non_negative(value: float) -> str | None:
 
 def non_empty(value: str) -> str | None:
     return None if value else "must not be empty"
+
+
+def at_least(low: float) -> Callable[[float], str | None]:
+    """A check that a value is at least ``low``."""
+    return lambda value: None if value >= low else f"must be >= {low:g}"
+
+
+def zero_or_at_least(low: float) -> Callable[[float], str | None]:
+    """A check that a value is 0 (the default it stands for) or at least ``low``."""
+    return lambda value: None if value == 0.0 or value >= low else f"0 or >= {low:g}"
+
+
+def one_of(*choices: str) -> Callable[[str], str | None]:
+    """A check that a value is one of ``choices``."""
+    return lambda value: None if value in choices else "|".join(choices)
+
+
+CARS = Param(
+    "cars",
+    [],
+    "car kinds front to back; empty: the Zeng et al. 2015 consist",
+    known_car_kinds,
+    car_kinds,
+)
+# the model's approach embankments (simulator and safety node build the same structure)
+APPROACH_LENGTH = Param(
+    "approach_length_m",
+    0.0,
+    "slab track on the subgrade at each end (m); 0: the bridge file's (220 m)",
+    zero_or_at_least(60.0),
+)
+
+
+# How a receiver of GroundMotion takes a station's stream (the simulator and the safety node
+# must agree; see tstbi_ros.groundmotion.station_input).
+STATION_INPUT = [
+    Param(
+        "reorder_window_s",
+        0.1,
+        "a block ahead of the next expected waits this long (of samples) for the missing one",
+        non_negative,
+    ),
+    Param(
+        "recovery_hold_s",
+        2.0,
+        "a station is trusted again after this much valid data (s of samples)",
+        non_negative,
+    ),
+]
 
 
 def parameter_arguments(params: dict) -> list[str]:

@@ -37,7 +37,14 @@ from tstbi_ros.bag.writer import BagWriter
 from tstbi_ros.ros import lockstep as ls
 from tstbi_ros.ros import qos as rqos
 from tstbi_ros.ros.msgtypes import message_class
-from tstbi_ros.ros.params import Param, declare_parameters, non_empty, non_negative, positive
+from tstbi_ros.ros.params import (
+    Param,
+    at_least,
+    declare_parameters,
+    non_empty,
+    non_negative,
+    positive,
+)
 from tstbi_ros.ros.worker import StreamWorker, wait_for_subscribers
 
 PARAMS = [
@@ -49,7 +56,7 @@ PARAMS = [
         "fast_batch",
         50,
         "fast mode: messages per topic between acknowledgement waits",
-        lambda v: None if v >= 1 else "must be >= 1",
+        at_least(1),
     ),
     Param(
         "wait_for_subscribers_s",
@@ -71,13 +78,13 @@ PARAMS = [
         "loops",
         1,
         "how many times to play the bag; 0: until stopped",
-        lambda v: None if v >= 0 else "must be >= 0",
+        non_negative,
     ),
     Param(
         "depth",
         1000,
         "publisher history depth (messages)",
-        lambda v: None if v >= 1 else "must be >= 1",
+        at_least(1),
     ),
     Param("lockstep", False, "lockstep replay: one message at a time, the pipeline quiescent"),
     Param(

@@ -19,7 +19,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import GroundMotion
 
 from tstbi_ros import jsonout
-from tstbi_ros.ros.params import Param, declare_parameters, non_negative, positive
+from tstbi_ros.ros.params import Param, at_least, declare_parameters, non_negative, positive
 from tstbi_ros.ros.worker import StreamWorker, wait_for_subscribers
 
 SOURCE_PARAMS = [
@@ -29,13 +29,13 @@ SOURCE_PARAMS = [
         "count",
         1000,
         "blocks to publish per topic; 0: until stopped",
-        lambda v: None if v >= 0 else "must be >= 0",
+        non_negative,
     ),
     Param(
         "samples_per_block",
         1,
         "samples in each block",
-        lambda v: None if v >= 1 else "must be >= 1",
+        at_least(1),
     ),
     Param("sample_rate_hz", 200.0, "sample rate written into the blocks (Hz)", positive),
     Param("station_id", "PROBE", "station id written into the blocks"),
@@ -43,12 +43,12 @@ SOURCE_PARAMS = [
         "wait_for_subscribers",
         1,
         "wait until each topic has this many subscribers",
-        lambda v: None if v >= 0 else "must be >= 0",
+        non_negative,
     ),
     Param(
         "wait_timeout_s", 10.0, "give up waiting for subscribers after this long (s)", non_negative
     ),
-    Param("depth", 1000, "publisher history depth", lambda v: None if v >= 1 else "must be >= 1"),
+    Param("depth", 1000, "publisher history depth", at_least(1)),
 ]
 
 SINK_PARAMS = [
@@ -57,12 +57,10 @@ SINK_PARAMS = [
         "expect",
         0,
         "exit once this many messages arrived in total; 0: run until stopped",
-        lambda v: None if v >= 0 else "must be >= 0",
+        non_negative,
     ),
     Param("report", "", "write a JSON report here when the node is destroyed"),
-    Param(
-        "depth", 1000, "subscription history depth", lambda v: None if v >= 1 else "must be >= 1"
-    ),
+    Param("depth", 1000, "subscription history depth", at_least(1)),
 ]
 
 

@@ -28,7 +28,7 @@ from tstbi_ros.bag.msgdef import message_definition
 from tstbi_ros.bag.writer import BagWriter
 from tstbi_ros.ros import qos as rqos
 from tstbi_ros.ros.msgtypes import message_class
-from tstbi_ros.ros.params import Param, declare_parameters, non_empty, positive
+from tstbi_ros.ros.params import Param, at_least, declare_parameters, non_empty, positive
 from tstbi_ros.ros.writers import writers_of
 
 # Graph-internal topics that `ros2 bag record --all` users rarely want in a regression bag.
@@ -44,14 +44,14 @@ PARAMS = [
         "chunk_size_bytes",
         1 << 20,
         "close an MCAP chunk at this uncompressed size (bytes)",
-        lambda v: None if v >= 1024 else "must be >= 1024",
+        at_least(1024),
     ),
     Param(
         "queue_depth",
         2000,
         "subscription history depth per topic for best-effort publishers (messages); reliable "
         "ones are recorded with KEEP_ALL",
-        lambda v: None if v >= 1 else "must be >= 1",
+        at_least(1),
     ),
 ]
 

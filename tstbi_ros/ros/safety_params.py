@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from tstbi_ros.ros.params import CARS, STATION_INPUT, Param
+from tstbi_ros.ros.params import (
+    APPROACH_LENGTH,
+    CARS,
+    STATION_INPUT,
+    Param,
+    non_negative,
+    one_of,
+)
 
 PARAMS = [
     Param("train_id", "T1", "train id"),
@@ -14,25 +21,20 @@ PARAMS = [
     Param("irregularity", "low", "track irregularity of the look-ahead model: low, high, none"),
     Param("irregularity_seed", 1, "seed of the irregularity sample (as the simulator's)"),
     Param("start_m", -5.0, "the simulator's start chainage (the irregularity sample's origin)"),
-    Param(
-        "approach_length_m",
-        0.0,
-        "slab track on the subgrade at each end (m); 0: the bridge file's (220 m)",
-        lambda v: None if v == 0.0 or v >= 60.0 else "0 or >= 60",
-    ),
+    APPROACH_LENGTH,
     Param(
         "lookahead_mode",
         "process",
         "process (a process of its own), blocking (in the callback: replays decide the "
         "same at any speed) or none",
-        lambda v: None if v in ("process", "blocking", "none") else "process|blocking|none",
+        one_of("process", "blocking", "none"),
     ),
     Param(
         "lookahead_workers",
         0,
         "process mode: worker processes that run the what-ifs of a search at once; 0: the "
         "cores left after the simulator and this node (at least 1: one process, bisection)",
-        lambda v: None if v >= 0 else "must be >= 0",
+        non_negative,
     ),
     Param(
         "lookahead_scheduler",

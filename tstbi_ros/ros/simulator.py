@@ -37,7 +37,14 @@ from tstbi_ros.ros.convert import seconds, stamp_age_s
 from tstbi_ros.ros.diagnostics import ERROR, OK, WARN, NodeDiagnostics, Status
 from tstbi_ros.ros.faults import InputFaults, guarded
 from tstbi_ros.ros.lockstep import Progress, between_nodes
-from tstbi_ros.ros.params import CARS, STATION_INPUT, Param, declare_parameters, positive
+from tstbi_ros.ros.params import (
+    APPROACH_LENGTH,
+    CARS,
+    STATION_INPUT,
+    Param,
+    declare_parameters,
+    positive,
+)
 from tstbi_ros.ros.writers import describe_writers, writer_seq
 
 PARAMS = [
@@ -48,12 +55,7 @@ PARAMS = [
     Param("train_id", "T1", "train id"),
     CARS,
     Param("start_m", -5.0, "leading-axle chainage at model time 0 (m)"),
-    Param(
-        "approach_length_m",
-        0.0,
-        "slab track on the subgrade at each end (m); 0: the bridge file's (220 m)",
-        lambda v: None if v == 0.0 or v >= 60.0 else "0 or >= 60",
-    ),
+    APPROACH_LENGTH,
     Param("speed_kmh", 300.0, "speed until a TrainState says otherwise (km/h)", positive),
     Param("irregularity", "low", "track irregularity: low, high or none"),
     Param("irregularity_seed", 1, "seed of the irregularity sample"),
