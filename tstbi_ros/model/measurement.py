@@ -40,6 +40,7 @@ import numba as nb
 import numpy as np
 from scipy import signal
 
+from tstbi_ros.criteria.filters import sos_step
 from tstbi_ros.datafiles import DataFileError, load_packaged, reject_unknown, require
 
 
@@ -156,14 +157,8 @@ def measure_step(p, q, flags, dx, state) -> None:
     n_w = p.size
     n_ws = n_w // 2
     n_ch = n_w + n_ws
-    for c in range(2 * n_w):  # direct form II transposed, scipy's sosfilt
-        v = p[c] if c < n_w else q[c - n_w]
-        for s in range(sos.shape[0]):
-            x_n = v
-            v = sos[s, 0] * x_n + zi[s, 0, c]
-            zi[s, 0, c] = sos[s, 1] * x_n - sos[s, 4] * v + zi[s, 1, c]
-            zi[s, 1, c] = sos[s, 2] * x_n - sos[s, 5] * v
-        lp[c] = v
+    sos_step(sos, zi[:, :, :n_w], p, lp[:n_w])  # P, then Q, of every wheel
+    sos_step(sos, zi[:, :, n_w:], q, lp[n_w:])
     r = ring_dx.size
     head, count, steps = ring_pos[0], ring_pos[1], ring_pos[2] + 1
     if count == r:  # the window is at its longest in time: the oldest step leaves

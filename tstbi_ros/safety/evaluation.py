@@ -21,8 +21,8 @@ import math
 import numpy as np
 from scipy import signal
 
+from tstbi_ros.criteria.filters import sos_step
 from tstbi_ros.criteria.limits import IndexLimit
-from tstbi_ros.safety.kernels import sos_step
 
 
 class IrregularSamplingError(ValueError):

@@ -19,6 +19,7 @@ import numba as nb
 import numpy as np
 
 from tstbi_ros.criteria.crossing_rates import vanmarcke_rate
+from tstbi_ros.criteria.filters import sos_step
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -193,21 +194,6 @@ def expected_extreme(state, power, omega, width_hz, duration_s, two_sided, out):
         mean = state[i, 3]
         centre = abs(mean) if two_sided else mean
         out[i] = centre + g * math.sqrt(v)
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def sos_step(sos, zi, x, out):
-    """One sample of a cascade of second-order sections (direct form II transposed, the
-    operations of scipy's ``sosfilt``) for every channel: ``zi`` (sections, 2, channels)
-    is updated in place, the filtered values go to ``out``."""
-    for c in range(x.size):
-        v = x[c]
-        for s in range(sos.shape[0]):
-            x_n = v
-            v = sos[s, 0] * x_n + zi[s, 0, c]
-            zi[s, 0, c] = sos[s, 1] * x_n - sos[s, 4] * v + zi[s, 1, c]
-            zi[s, 1, c] = sos[s, 2] * x_n - sos[s, 5] * v
-        out[c] = v
 
 
 def warm_up() -> None:
