@@ -93,6 +93,18 @@ def hermite_weights(xi: float, h: float):
     )
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def grid_element(x: float, x0: float, h: float, n_nodes: int):
+    """The element of a point ``x`` on the grid x0 + i h of ``n_nodes`` nodes and the point's
+    local coordinate in it (0..1; the last node belongs to the last element); element -1
+    beyond the grid."""
+    u = (x - x0) / h
+    if u < 0.0 or u > n_nodes - 1:
+        return -1, 0.0
+    e = min(int(u), n_nodes - 2)
+    return e, u - e
+
+
 @nb.njit(cache=True, nogil=True)
 def hermite_points(
     x: np.ndarray, x0: float, h: float, n_nodes: int, element: np.ndarray, weights: np.ndarray
@@ -100,14 +112,12 @@ def hermite_points(
     """Element index and Hermite weights of points x on a grid x0 + i h (clamped to it);
     points beyond the grid get zero weights."""
     for i in range(x.size):
-        u = (x[i] - x0) / h
-        if u < 0.0 or u > n_nodes - 1:
+        e, xi = grid_element(x[i], x0, h, n_nodes)
+        if e < 0:
             element[i] = 0
             for k in range(4):
                 weights[i, k] = 0.0
             continue
-        e = min(int(u), n_nodes - 2)
-        xi = u - e
         element[i] = e
         w = hermite_weights(xi, h)
         for k in range(4):

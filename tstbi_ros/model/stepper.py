@@ -19,6 +19,7 @@ import numpy as np
 
 from tstbi_ros.model.contact import wheelset_forces
 from tstbi_ros.model.kernels import (
+    grid_element,
     hermite_weights,
     irregularity_at,
     track_peaks,
@@ -88,8 +89,8 @@ def _wheel_kinematics(
     for j in range(axle_offsets.size):
         x = x_front + axle_offsets[j]
         on_bridge[j] = 0.0 <= x <= bridge_end
-        u = (x - line_x0) / h
-        if u < 0.0 or u > n_nodes - 1:
+        e, xi = grid_element(x, line_x0, h, n_nodes)
+        if e < 0:
             off[j] = True
             support = 0 if x < line_x0 else n_supports - 1
             for c in range(4):
@@ -100,8 +101,6 @@ def _wheel_kinematics(
                 vel[c, j] = vg[col]
             continue
         off[j] = False
-        e = min(int(u), n_nodes - 2)
-        xi = u - e
         w0, w1, w2, w3 = hermite_weights(xi, h)
         for c in range(4):
             d = 0.0
