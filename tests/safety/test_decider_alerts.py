@@ -41,7 +41,9 @@ def test_an_unknown_reliability_acts_from_the_alerts_trigger_time():
     records, d = _loop(math.nan)
     assert _step(d, records, 0, 0.05).level == CAUTION  # start-up, no alert
     # the alert's message arrives before the model has reached the sample that fired it
-    d.alert_seen(AlertSeen("accel_threshold", "A", 0.5, 4.0, received_s=0.06, trigger_model_s=0.15))
+    d.alert_seen(
+        AlertSeen("accel_threshold", "A", 0.5, 4.0, received_s=0.06, trigger_model_s=0.15)
+    )
     adv = _step(d, records, 10, 0.10)
     assert "reliability_unknown" not in adv.causes
     adv = _step(d, records, 20, 0.15)

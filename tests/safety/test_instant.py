@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -199,7 +200,33 @@ def test_the_lateral_peak_is_read_on_the_sample_clock():
 def test_an_alert_acts_from_its_trigger_time_on_the_sample_clock():
     _cfg, records, d = _decider(fake_table())
     _feed(d, records, 0, 0.05, 0.1 * G)
-    d.alert_seen(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06, trigger_model_s=0.09))
+    d.alert_seen(
+        AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06, trigger_model_s=0.09)
+    )
     assert d.instant_answer() is None  # received before the model reached its trigger time
     _feed(d, records, 10, 0.1, 0.1 * G)
     assert d.instant_answer().target_mps == pytest.approx(250 / 3.6)
+
+
+def test_the_tables_restriction_stands_through_a_change_of_alerts_until_the_ground_is_quiet():
+    """No relaxation before the model has answered: the first alert expiring, a second one the
+    model has not reached yet (it lags), every alert ended while the ground still shakes - the
+    table's REDUCE_SPEED stands; it ends when the ground is quiet (the stop-release rule)."""
+    cfg, records, d = _decider(fake_table())
+    d.cfg = replace(cfg, fail_safe=replace(cfg.fail_safe, alert_active_s=0.3))
+    _feed(d, records, 0, 0.05, 0.1 * G)
+    d.alert_seen(AlertSeen("accel_threshold", "A", 0.1 * G, 4.0, received_s=0.06))
+    adv = d.decide(0.06)
+    assert adv.level == REDUCE_SPEED and INSTANT_CAUSE in adv.causes
+    d.alert_seen(AlertSeen("p_wave", "A", 0.1 * G, 4.0, received_s=0.25, trigger_model_s=9.0))
+    for k, t in ((10, 0.4), (20, 0.45), (30, 0.7)):  # the first expires at 0.36, the second 0.55
+        assert _feed(d, records, k, t, 0.1 * G) is None, d.policy.current
+        assert INSTANT_CAUSE in d.policy.current.causes
+    assert not d.alerts
+    t, k = 0.7, 40
+    while d.policy.current.level == REDUCE_SPEED and t < 7.0:  # quiet: 5 s below 0.1 m/s^2
+        t, k = t + 0.05, k + 10
+        _feed(d, records, k, t, 0.0)
+    assert d.policy.current.level == CAUTION and d.policy.current.causes == ("instant_replaced",)
+    quiet_s = (k + 10 - 40) / 200.0  # samples 40 .. k + 9 at 200 Hz, all zero
+    assert 5.0 <= quiet_s <= 5.1, quiet_s

@@ -97,6 +97,7 @@ class Decider:
         self.limit_error = limit_error
         self.lookahead_available = lookahead_available
         self.instant = instant  # the PEM table's target at an alert, until the what-ifs answer
+        self.instant_held: InstantAnswer | None = None  # its strictest answer in this event
         self.speed_mps = math.nan  # of the last trusted response
         self.model_time = 0.0
         self.last_response_at = math.nan
@@ -337,19 +338,38 @@ class Decider:
         )
 
     def instant_answer(self) -> InstantAnswer | None:
-        """The instant table's answer while it stands for the what-ifs: an alert active, the
-        model at or past its trigger time, and no look-ahead begun after the earliest active
-        alert answered (None otherwise, or when the table cannot say). The train's speed and
-        the lateral peak are the model's at its time: what the table sends follows the
-        seismograph samples, not when messages arrive."""
-        if self.instant is None or not self.alerts:
+        """The instant table's answer while it stands for the what-ifs, from the model time
+        an alert fired (on the sample clock) until a look-ahead begun after the earliest
+        active alert has answered. The train's speed and the lateral peak are the model's at
+        its time: what the table sends follows the seismograph samples, not when messages
+        arrive. Once given, the strictest answer of the event stands (:meth:`_held`): a
+        restriction is never relaxed because the table cannot say at a lower speed, another
+        alert joined, the model lags the alert's trigger time or the alerts expired."""
+        if self.instant is None:
             return None
-        if self.lookahead_since >= min(at for at, _ in self.alerts):
+        if self.alerts and self.lookahead_since >= min(at for at, _ in self.alerts):
+            self.instant_held = None  # superseded by the what-ifs for the rest of this event
             return None
-        if not self.alert_reached():  # from the model time an alert fired, on the sample clock
-            return None
+        if not self.alerts or not self.alert_reached():
+            return self._held()
         pga = self.records.peak_lateral_until_mps2(self.model_time)
-        return self.instant.answer(self.speed_mps, pga)
+        fresh = self.instant.answer(self.speed_mps, pga)
+        held = self.instant_held
+        if fresh is None or not math.isfinite(fresh.target_mps):
+            return held if held is not None else fresh
+        if held is None or fresh.target_mps < held.target_mps:
+            self.instant_held = held = fresh
+        return held
+
+    def _held(self) -> InstantAnswer | None:
+        """The table's restriction in force, while there is no alert or the model has not
+        reached one: it stands until every alert has ended and the ground is quiet (the
+        policy's stop-release window and level), then the event is over."""
+        if self.instant_held is not None and not self.alerts:
+            rel = self.cfg.stop_release
+            if self.records.subsided(rel.quiet_window_s, rel.subsided_pga_mps2)[0]:
+                self.instant_held = None
+        return self.instant_held
 
     def health(self, now: float) -> Health:
         fs = self.cfg.fail_safe
