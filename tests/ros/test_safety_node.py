@@ -500,3 +500,63 @@ def test_the_what_ifs_run_on_a_dask_cluster_or_locally_when_it_cannot_be_reached
     wait_for_text(proc, "until the pipeline is healthy")
     out = proc.output()
     assert "dask scheduler tcp://127.0.0.1:9 not usable" in out and "runs locally" in out
+
+
+def _children(pid: int) -> list[tuple[int, str]]:
+    """(pid, command line) of the processes whose parent is ``pid``."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid:
+            out.append((int(d.name), cmd))
+    return out
+
+
+def test_a_dead_lookahead_process_is_an_error_on_diagnostics(spawn, feeder):
+    """The look-ahead's process killed: /diagnostics says ERROR "no look-ahead" (the what-ifs
+    cannot answer; the advice falls back on the other rules, never on a search that will not
+    come)."""
+    import os
+    import signal
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    got: list = []
+    feeder.node.create_subscription(DiagnosticArray, "/diagnostics", got.append, 100)
+    proc = spawn(
+        "node",
+        "safety",
+        "--ros-args",
+        "-p",
+        "lookahead_mode:=process",
+        "-p",
+        "lookahead_workers:=1",
+    )
+    wait_for_text(proc, "until the pipeline is healthy")
+    spawned = [p for p, cmd in _children(proc.p.pid) if "multiprocessing" in cmd]
+    assert spawned, _children(proc.p.pid)
+    for pid in spawned:  # the look-ahead process (and spawn's resource tracker)
+        os.kill(pid, signal.SIGKILL)
+
+    def error():
+        feeder.executor.spin_once(timeout_sec=0.05)
+        return [
+            st
+            for m in got
+            for st in m.status
+            if st.name.startswith("safety")
+            and st.level == DiagnosticStatus.ERROR
+            and "no look-ahead" in st.message
+        ]
+
+    end = time.monotonic() + HANG_S
+    while not error() and time.monotonic() < end:
+        pass
+    (st, *_) = error()
+    assert "exited" in st.message, st.message

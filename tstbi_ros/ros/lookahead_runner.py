@@ -51,6 +51,7 @@ class LookaheadRunner:
         self.answers = 0
         self.last_answer = (math.nan, math.nan)  # (wall time, target m/s) of the newest
         self.closed = False
+        self.failure = ""  # the last search's failure, until one answers
         if mode == "blocking":
             from tstbi_ros.safety.lookahead import build_lookahead
 
@@ -126,6 +127,7 @@ class LookaheadRunner:
                 f"{time.perf_counter() - wall:.1f} s"
             )
             with self.lock:
+                self.failure = ""
                 self.decider.lookahead_result(target, tried, started)
                 self.answers += 1
                 self.last_answer = (time.time(), target)
@@ -136,8 +138,15 @@ class LookaheadRunner:
                 self.log.info(f"look-ahead cut short by the shutdown ({what})")
             else:
                 self.log.error(f"look-ahead failed: {what}")
+                self.failure = f"the last search failed: {what}"
             with self.lock:
                 self.decider.lookahead_failed()
+
+    def problem(self) -> str:
+        """Why the look-ahead cannot answer ('' when it can): its process or a worker died,
+        or its last search failed."""
+        check = getattr(self.search, "problem", None)
+        return (check() if check else "") or self.failure
 
     def close(self) -> None:
         self.closed = True

@@ -324,6 +324,14 @@ class Decider:
             sample.t_s, sample.chainage_m, sample.speed_mps, self.target_mps, self.train_braking
         )
 
+    def answer_wait_s(self, now: float) -> float:
+        """How long (driver's clock) the earliest active alert has waited for an answer of a
+        what-if begun after it; 0 when none waits (no alert, answered, or no look-ahead)."""
+        if not self.lookahead_available or not self.alerts:
+            return 0.0
+        first = min(at for at, _ in self.alerts)
+        return 0.0 if self.lookahead_since >= first else max(0.0, now - first)
+
     def _expire_alerts(self, now: float) -> None:
         life = self.cfg.fail_safe.alert_active_s
         self.alerts = [(at, a) for at, a in self.alerts if now - at <= life]

@@ -378,6 +378,12 @@ class LookaheadProcess:
             raise out
         return out
 
+    def problem(self) -> str:
+        """Why it cannot answer ('' while its process lives)."""
+        if self._proc.is_alive():
+            return ""
+        return f"the look-ahead process has exited (code {self._proc.exitcode})"
+
     def close(self) -> None:
         with contextlib.suppress(OSError):
             self._conn.send(None)
@@ -523,6 +529,18 @@ class ParallelLookahead:
             if i >= 0 and f.done() and not f.cancelled() and f.exception() is None
         ]
         return target, ([current] if current else []) + runs
+
+    def problem(self) -> str:
+        """Why it cannot answer ('' while every local worker lives; a cluster is not checked
+        here: its futures fail, and the search with them)."""
+        if self.pool is None:
+            return ""
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        dead = [p for p in procs if not p.is_alive()]
+        if dead or getattr(self.pool, "_broken", False):
+            codes = ", ".join(str(p.exitcode) for p in dead) or "?"
+            return f"a look-ahead worker has exited (code {codes}): the pool is broken"
+        return ""
 
     def close(self) -> None:
         if self.pool is not None:
