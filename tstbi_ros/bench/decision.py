@@ -17,7 +17,15 @@ times each, and reads each run's bag:
   advisory (the current speed judged safe) has no advisory to carry it;
 - ``peaks``: each safety index's peak over its limit (``peak_over_limit``), and
   ``within_limits`` (every one below 1) for the early-warning runs;
+- ``relaxed_before_answer``: an advisory after the first alert lower than the one before it,
+  before the first search answered (a restriction relaxed with no model answer in hand);
+- ``cpu_share``: each process role's share of the machine over the run (``bench/cpu.py``:
+  ``safety``, ``lookahead``, ``simulator``, ``recorder``, ``pipeline``, ...);
 - ``advisories``: the restrictive advisories, with their model times.
+
+``--background-load N`` runs everything twice, quiet and with N CPU-bound processes at nice 0
+started before each run and ended after it, and prints both in one JSON
+(``{"quiet": ..., "background_load_N": ...}``).
 
 The JSON is ``{"demo": [run, ...], "early_warning": [run, ...], "max_time_to_target_s": ...,
 "early_warning_within_limits": "k/N", "max": {...}}``: ``max_time_to_target_s`` is the demo's
@@ -27,6 +35,7 @@ largest over its runs (null when a run had none), ``max`` gives per scenario the
 
 from __future__ import annotations
 
+import itertools
 import math
 import subprocess
 import tempfile
@@ -34,6 +43,7 @@ from pathlib import Path
 
 from tstbi_ros import jsonout
 from tstbi_ros.bench.common import TSTBI, ros_environment
+from tstbi_ros.bench.cpu import CpuShares, background_load
 from tstbi_ros.safety.advisory import INSTANT_CAUSE
 
 SAFETY = ("derailment_factor", "wheel_unloading", "wheelset_lateral_force")
@@ -52,6 +62,7 @@ def measure_run(bag: Path) -> dict:
     alert_at = math.nan
     target_at = instant_at = math.nan
     advisories = []
+    levels: list[tuple[float, int]] = []  # (stamp, level) of every advisory after the alert
     answers: dict[int, dict] = {}  # the safety node's look-ahead answers, by count
     last = None
     with AnyReader([bag]) as reader:
@@ -64,6 +75,8 @@ def measure_run(bag: Path) -> dict:
                 if math.isnan(alert_at):
                     alert_at = stamp
             elif conn.topic == "/speed_advisory":
+                if math.isfinite(alert_at):
+                    levels.append((stamp, int(m.level)))
                 if m.level >= 2:
                     advisories.append(
                         {
@@ -90,6 +103,9 @@ def measure_run(bag: Path) -> dict:
             else:
                 last = m
     first = answers.get(min(answers)) if answers else None
+    answered_at = float(first["lookahead_last_answer_s"]) if first else math.inf
+    before = [lv for at, lv in levels if at < answered_at]  # before the model's first answer
+    relaxed = any(b < a for a, b in itertools.pairwise(before))
     peaks = {}
     if last is not None:
         for ix in last.indices:
@@ -107,41 +123,44 @@ def measure_run(bag: Path) -> dict:
         "searches_answered": max(answers) if answers else 0,
         "peak_over_limit": peaks,
         "within_limits": bool(peaks) and all(v < 1.0 for v in peaks.values()),
+        "relaxed_before_answer": relaxed,
         "advisories": advisories,
     }
 
 
-def run_decision_bench(as_json: bool = False, runs: int = 5) -> int:
-    out: dict = {"demo": [], "early_warning": []}
-    with tempfile.TemporaryDirectory(prefix="tstbi-decision-") as tmp:
-        ros_environment(61, Path(tmp))
-        for k in range(runs):
-            for scenario in ("ground_motion", "early_warning"):
-                key = "demo" if scenario == "ground_motion" else "early_warning"
-                folder = Path(tmp) / f"{key}{k}"
-                pga = ["--pga", str(EARLY_WARNING_PGA_G)] if key == "early_warning" else []
-                r = subprocess.run(
-                    [
-                        *TSTBI,
-                        "--quiet",
-                        "pipeline",
-                        "--scenario",
-                        scenario,
-                        *pga,
-                        "--out",
-                        str(folder),
-                    ],
-                    capture_output=True,
-                    text=True,
-                    timeout=900,
-                    check=False,
-                )
-                run = {"run": k, "exit": r.returncode}
-                if (folder / "bag").exists():
-                    run.update(measure_run(folder / "bag"))
-                out[key].append(run)
-                if not as_json:
-                    print(_line(key, run))
+def _pipeline_run(scenario: str, folder: Path, load: int) -> tuple[int, dict[str, float]]:
+    """One ``tstbi pipeline`` run with ``load`` busy processes beside it: its exit status
+    and each process role's share of the machine (:class:`~tstbi_ros.bench.cpu.CpuShares`)."""
+    pga = ["--pga", str(EARLY_WARNING_PGA_G)] if scenario == "early_warning" else []
+    cmd = [*TSTBI, "--quiet", "pipeline", "--scenario", scenario, *pga, "--out", str(folder)]
+    with background_load(load):
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        shares = CpuShares(proc.pid)
+        try:
+            code = proc.wait(timeout=900)
+        finally:
+            cpu = shares.stop()
+            if proc.poll() is None:
+                proc.kill()
+    return code, cpu
+
+
+def _runs(runs: int, load: int, tmp: Path, as_json: bool) -> dict:
+    """The demo and the early-warning pipeline, ``runs`` times each, ``load`` busy processes
+    beside each run; per run its figures and CPU shares, then the worst over the runs."""
+    out: dict = {"background_load": load, "demo": [], "early_warning": []}
+    for k in range(runs):
+        for scenario in ("ground_motion", "early_warning"):
+            key = "demo" if scenario == "ground_motion" else "early_warning"
+            folder = tmp / f"load{load}-{key}{k}"
+            code, cpu = _pipeline_run(scenario, folder, load)
+            run: dict = {"run": k, "exit": code}
+            if (folder / "bag").exists():
+                run.update(measure_run(folder / "bag"))
+            run["cpu_share"] = {name: round(v, 4) for name, v in cpu.items()}
+            out[key].append(run)
+            if not as_json:
+                print(_line(key, run) + f" [background load {load}]")
     out["max"] = {
         key: {
             "time_to_target_s": _worst(r.get("time_to_target_s") for r in out[key]),
@@ -150,6 +169,9 @@ def run_decision_bench(as_json: bool = False, runs: int = 5) -> int:
                 name: _worst(r.get("peak_over_limit", {}).get(name) for r in out[key])
                 for name in SAFETY
             },
+            "relaxed_before_answer_runs": sum(
+                bool(r.get("relaxed_before_answer")) for r in out[key]
+            ),
         }
         for key in ("demo", "early_warning")
     }
@@ -157,16 +179,43 @@ def run_decision_bench(as_json: bool = False, runs: int = 5) -> int:
     out["max"]["early_warning"]["within_limits_runs"] = within
     out["max_time_to_target_s"] = out["max"]["demo"]["time_to_target_s"]
     out["early_warning_within_limits"] = f"{within}/{len(out['early_warning'])}"
+    return out
+
+
+def run_decision_bench(as_json: bool = False, runs: int = 5, background_load: int = 0) -> int:
+    """The quiet runs, and with ``background_load`` N > 0 the same runs again with N busy
+    processes beside each (``{"quiet": ..., "background_load_N": ...}`` in one JSON)."""
+    with tempfile.TemporaryDirectory(prefix="tstbi-decision-") as tmp:
+        ros_environment(61, Path(tmp))
+        loads = [0] + ([background_load] if background_load > 0 else [])
+        results = {load: _runs(runs, load, Path(tmp), as_json) for load in loads}
+    out = (
+        results[0]
+        if background_load <= 0
+        else {
+            "quiet": results[0],
+            f"background_load_{background_load}": results[background_load],
+        }
+    )
     if as_json:
         print(jsonout.dumps(out))
     else:
-        for key, m in out["max"].items():
-            peaks = ", ".join(f"{n} {100 * v:.0f} %" for n, v in m["peak_over_limit"].items())
-            print(
-                f"max {key}: time to target {m['time_to_target_s']:.2f} s, to the first "
-                f"answer {m['time_to_first_answer_s']:.2f} s; peaks {peaks}"
-            )
-    return 0 if all(r["exit"] == 0 for key in ("demo", "early_warning") for r in out[key]) else 1
+        for load, res in results.items():
+            for key, m in res["max"].items():
+                peaks = ", ".join(f"{n} {100 * v:.0f} %" for n, v in m["peak_over_limit"].items())
+                print(
+                    f"max {key} [background load {load}]: time to target "
+                    f"{m['time_to_target_s']:.2f} s, to the first answer "
+                    f"{m['time_to_first_answer_s']:.2f} s; relaxed before an answer in "
+                    f"{m['relaxed_before_answer_runs']} runs; peaks {peaks}"
+                )
+    ok = all(
+        r["exit"] == 0
+        for res in results.values()
+        for k in ("demo", "early_warning")
+        for r in res[k]
+    )
+    return 0 if ok else 1
 
 
 def _worst(values) -> float:

@@ -49,6 +49,13 @@ def register(sub) -> None:
         "--runs", type=int, default=5, help="--decision, --faults: runs of each scenario"
     )
     p.add_argument(
+        "--background-load",
+        type=int,
+        default=0,
+        metavar="N",
+        help="--decision: the runs again with N CPU-bound processes at nice 0 beside each",
+    )
+    p.add_argument(
         "--lookahead",
         choices=("process", "blocking", "none"),
         default="process",
@@ -104,7 +111,9 @@ def run(ns: argparse.Namespace, extra: list[str]) -> int:
     if ns.decision:
         from tstbi_ros.bench.decision import run_decision_bench
 
-        return run_decision_bench(as_json=ns.json, runs=ns.runs)
+        return run_decision_bench(
+            as_json=ns.json, runs=ns.runs, background_load=ns.background_load
+        )
     if ns.peaks:
         from tstbi_ros.bench.peaks import run_peaks_bench
 
