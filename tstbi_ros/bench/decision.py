@@ -133,8 +133,9 @@ def _pipeline_run(scenario: str, folder: Path, load: int) -> tuple[int, dict[str
     and each process role's share of the machine (:class:`~tstbi_ros.bench.cpu.CpuShares`)."""
     pga = ["--pga", str(EARLY_WARNING_PGA_G)] if scenario == "early_warning" else []
     cmd = [*TSTBI, "--quiet", "pipeline", "--scenario", scenario, *pga, "--out", str(folder)]
-    with background_load(load):
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    folder.mkdir(parents=True, exist_ok=True)
+    with background_load(load), (folder / "pipeline.log").open("w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
         shares = CpuShares(proc.pid)
         try:
             code = proc.wait(timeout=900)
@@ -143,6 +144,14 @@ def _pipeline_run(scenario: str, folder: Path, load: int) -> tuple[int, dict[str
             if proc.poll() is None:
                 proc.kill()
     return code, cpu
+
+
+def _failure(folder: Path) -> list[str]:
+    """What a failed run said last: its RUN FAILED, ERROR and exit lines (the log goes with
+    the bench's temporary folder)."""
+    lines = (folder / "pipeline.log").read_text(errors="replace").splitlines()
+    said = [ln for ln in lines if "RUN FAILED" in ln or "ERROR" in ln or "[launch]" in ln]
+    return (said or lines)[-12:]
 
 
 def _runs(runs: int, load: int, tmp: Path, as_json: bool) -> dict:
@@ -155,12 +164,16 @@ def _runs(runs: int, load: int, tmp: Path, as_json: bool) -> dict:
             folder = tmp / f"load{load}-{key}{k}"
             code, cpu = _pipeline_run(scenario, folder, load)
             run: dict = {"run": k, "exit": code}
+            if code != 0:
+                run["failure"] = _failure(folder)
             if (folder / "bag").exists():
                 run.update(measure_run(folder / "bag"))
             run["cpu_share"] = {name: round(v, 4) for name, v in cpu.items()}
             out[key].append(run)
             if not as_json:
                 print(_line(key, run) + f" [background load {load}]")
+                for line in run.get("failure", []):
+                    print(f"    {line}")
     out["max"] = {
         key: {
             "time_to_target_s": _worst(r.get("time_to_target_s") for r in out[key]),

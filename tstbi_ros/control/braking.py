@@ -84,6 +84,24 @@ def open_loop_braking() -> BrakingParams:
     return replace(default_braking(), open_loop=True)
 
 
+def braking_change_note(braking: BrakingParams | None, what_ifs: bool) -> str:
+    """What to say when a train's TrainStates start saying other braking ('' if nothing):
+    none said (the what-ifs assume the packaged rates), or rates not the packaged ones that
+    the what-ifs (when they run) take instead."""
+    if braking is None:
+        return (
+            "the train does not say its braking: the what-ifs assume the packaged rates "
+            "(data/control/braking.toml)"
+        )
+    if braking != default_braking() and what_ifs:
+        return (
+            f"the train brakes at {braking.service_mps2:g} / {braking.emergency_mps2:g} "
+            f"m/s^2 after {braking.delay_s:g} s, not the packaged rates: the what-ifs take "
+            "the train's"
+        )
+    return ""
+
+
 class TrainControl:
     def __init__(self, params: BrakingParams, chainage_m: float, speed_mps: float) -> None:
         if not (math.isfinite(speed_mps) and speed_mps >= 0):

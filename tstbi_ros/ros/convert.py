@@ -29,6 +29,7 @@ from tstbi_ros.control.braking import BrakingParams
 from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.indices import IndexState, ResponseSample
+from tstbi_ros.safety.triggers import TRIGGER_NAMES
 
 
 def seconds(stamp) -> float:
@@ -119,6 +120,21 @@ def alert_message(block, alert, epoch_s: float, sample_rate_hz: float) -> Earthq
     msg.jma_intensity = float(alert.jma_intensity)
     set_time(msg.trigger_time, epoch_s + alert.sample_index / sample_rate_hz)
     return msg
+
+
+def alert_values(msg: EarthquakeAlert) -> tuple[str, float, list[str]]:
+    """(trigger name, PGA m/s^2, what is wrong with them) of a received alert: an unknown
+    trigger is 'unknown', a PGA that is not a finite non-negative number is infinite (an
+    alert is never weakened by a bad value: every rule fires)."""
+    problems = []
+    trigger = TRIGGER_NAMES.get(int(msg.trigger))
+    if trigger is None:
+        problems.append(f"unknown trigger {msg.trigger}")
+    pga = float(msg.pga_mps2)
+    if not (math.isfinite(pga) and pga >= 0):
+        problems.append(f"pga_mps2 = {pga}")
+        pga = math.inf
+    return trigger or "unknown", pga, problems
 
 
 def index_message(s: IndexState) -> SafetyIndex:

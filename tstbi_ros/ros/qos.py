@@ -62,6 +62,12 @@ LOCKSTEP_ADVISORY_QOS = QoSProfile(
 )
 
 
+# The model's streams (GroundMotion blocks, TrainResponses, SafetyIndices): reliable, and deep
+# enough that a reader behind by seconds loses none.
+RELIABLE_DEEP = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE
+)
+
 # What the project's live writers offer where it differs from rmw's defaults: a bag that does
 # not say (recorded before every field was stored) replays with this.
 LIVE_QOS: dict[str, QoSProfile] = {"/speed_advisory": ADVISORY_QOS}

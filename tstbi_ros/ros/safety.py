@@ -1,27 +1,18 @@
 """``safety`` node: running-safety indices, dynamic reliability and graded speed advisories.
 
-Subscribes ``TrainResponse`` (the model's wheel forces and car-body accelerations),
-``GroundMotion`` (freshness, subsidence, the look-ahead's input), ``EarthquakeAlert`` and
-``TrainState``; publishes ``SafetyIndices`` for every response and ``SpeedAdvisory`` on
-every change (reliable, transient-local, depth 1: a dispatcher that joins late gets the
-advisory in force at once). Services ``get_advisory`` and ``acknowledge_stop``.
+Subscribes ``TrainResponse``, ``GroundMotion``, ``EarthquakeAlert`` and ``TrainState``;
+publishes ``SafetyIndices`` for every response and ``SpeedAdvisory`` on every change
+(reliable, transient-local, depth 1: a dispatcher that joins late gets the advisory in force
+at once); services ``get_advisory`` and ``acknowledge_stop`` (``ros/dispatch_services.py``).
 
-Decisions are the core's (``tstbi_ros.safety``): the node converts messages, keeps the
-wall-clock ages of its inputs for the fail-safe triggers (a 20 Hz watchdog), and runs the
-look-ahead for REDUCE_SPEED targets in a process of its own at a lower priority
-(``lookahead_mode:=blocking`` runs it in the callback instead, so a replay decides the same
-whatever its speed). Nothing it cannot
-trust reads as PROCEED: before the first trusted response, and whenever an input is missing,
-stale, NaN or inconsistent, the advisory is at the configured safe level with the reason.
-Every message is checked before use (GroundMotion blocks as the simulator checks them,
-TrainState by ``tstbi_ros.control.train_state``); a bad one is counted per topic and station
-and logged. During an alert no PROCEED goes out before the alert is assessed. An unexpected
-failure publishes a latched STOP naming it before the node exits 1.
+Decisions are the core's (:class:`tstbi_ros.safety.decider.Decider`, built by
+``safety/setup.py``): the node checks and converts messages, keeps a 20 Hz watchdog for the
+fail-safe triggers on the wall clock, and runs the look-ahead (``ros/lookahead_runner.py``).
+Nothing it cannot trust reads as PROCEED; a bad message is counted per topic and station and
+logged; an unexpected failure publishes a latched STOP naming it before the node exits 1.
 
-``lockstep:=true`` (replays, see ``tstbi_ros.ros.lockstep``; the look-ahead blocking or none):
-ages and silences are measured on the sample clock (a station's newest sample, a response's
-model time, a TrainState's model-time stamp) instead of the wall clock, there is no watchdog
-timer, and every callback reports its progress.
+``lockstep:=true`` (replays, ``tstbi_ros.ros.lockstep``; the look-ahead blocking or none): ages
+and silences on the sample clock, no watchdog timer, progress reported after every callback.
 """
 
 from __future__ import annotations
@@ -31,7 +22,6 @@ import threading
 import time
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import (
     EarthquakeAlert,
     GroundMotion,
@@ -41,7 +31,7 @@ from tstbi_msgs.msg import (
     TrainState,
 )
 
-from tstbi_ros.control.braking import BrakingParams, default_braking
+from tstbi_ros.control.braking import BrakingParams, braking_change_note, default_braking
 from tstbi_ros.control.train_state import TrainStateCheck
 from tstbi_ros.groundmotion.blockcheck import FOUND_INVALID_ON_RECEIPT, is_end_marker
 from tstbi_ros.groundmotion.station_input import CONFLICT
@@ -49,6 +39,7 @@ from tstbi_ros.model.vehicle import max_train_speed_mps
 from tstbi_ros.ros.auth import MessageAuth
 from tstbi_ros.ros.convert import (
     advisory_message,
+    alert_values,
     braking_of,
     indices_message,
     response_sample,
@@ -62,7 +53,7 @@ from tstbi_ros.ros.ground_motion import ALERT_QOS
 from tstbi_ros.ros.lockstep import Progress, between_nodes
 from tstbi_ros.ros.lookahead_runner import LookaheadRunner
 from tstbi_ros.ros.params import declare_parameters
-from tstbi_ros.ros.qos import ADVISORY_QOS, LOCKSTEP_ADVISORY_QOS
+from tstbi_ros.ros.qos import ADVISORY_QOS, LOCKSTEP_ADVISORY_QOS, RELIABLE_DEEP
 from tstbi_ros.ros.safety_params import PARAMS
 from tstbi_ros.ros.safety_status import safety_status
 from tstbi_ros.ros.writers import describe_writers
@@ -71,13 +62,7 @@ from tstbi_ros.safety import kernels as safety_kernels
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.policy import LEVEL_NAMES
 from tstbi_ros.safety.setup import build_safety_core
-from tstbi_ros.safety.triggers import (
-    TRIGGER_NAMES,
-)
 
-DEEP = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE
-)
 LATCHED = ADVISORY_QOS
 
 
@@ -133,29 +118,21 @@ class SafetyNode(Node):
             max_age_s=self.cfg.fail_safe.response_timeout_s,
         )
         self._train_braking: BrakingParams | None = default_braking()  # what was last said
-        ls = self.lockstep
+        ls, deep = self.lockstep, RELIABLE_DEEP
         inputs = (
-            (TrainResponse, p["response_topic"], self._on_response, between_nodes(DEEP, ls)),
-            (GroundMotion, p["ground_motion_topic"], self._on_ground, DEEP),
+            (TrainResponse, p["response_topic"], self._on_response, between_nodes(deep, ls)),
+            (GroundMotion, p["ground_motion_topic"], self._on_ground, deep),
             (EarthquakeAlert, p["alert_topic"], self._on_alert, ALERT_QOS),
             (TrainState, p["train_state_topic"], self._on_train, between_nodes(100, ls)),
         )
-        self.progress = Progress(
-            self,
-            self.lockstep,
-            [i[1] for i in inputs],
-            (p["indices_topic"], p["advisory_topic"]),
-            lambda: self.decider.model_time,
-        )
+        topics = ([i[1] for i in inputs], (p["indices_topic"], p["advisory_topic"]))
+        self.progress = Progress(self, ls, *topics, lambda: self.decider.model_time)
+        advisory_qos = LOCKSTEP_ADVISORY_QOS if ls else LATCHED
         self.adv_pub = self.progress.publisher(
-            self.create_publisher(
-                SpeedAdvisory,
-                p["advisory_topic"],
-                LOCKSTEP_ADVISORY_QOS if self.lockstep else LATCHED,
-            )
+            self.create_publisher(SpeedAdvisory, p["advisory_topic"], advisory_qos)
         )
         self.idx_pub = self.progress.publisher(
-            self.create_publisher(SafetyIndices, p["indices_topic"], between_nodes(DEEP, ls))
+            self.create_publisher(SafetyIndices, p["indices_topic"], between_nodes(deep, ls))
         )
         for cls, topic, callback, qos in inputs:
             self.progress.subscription(cls, topic, guarded(self, topic, callback), qos)
@@ -190,7 +167,7 @@ class SafetyNode(Node):
         with self.lock:
             self._response(msg)
 
-    def _response(self, msg: TrainResponse) -> None:
+    def _response(self, msg: TrainResponse) -> None:  # (under the lock)
         sample = response_sample(msg)
         envelope = ""  # what the message says of itself, beyond the sample's values
         age = 0.0 if self.lockstep else stamp_age_s(self, msg.header.stamp)
@@ -282,23 +259,12 @@ class SafetyNode(Node):
                     topic, sid, f"an alert whose tag does not verify: {bad_tag}", self._now()
                 )
                 return
-            trigger = TRIGGER_NAMES.get(int(msg.trigger))
-            pga = float(msg.pga_mps2)
-            if trigger is None:
-                self.faults.report(topic, msg.station_id, f"unknown trigger {msg.trigger}")
-            if not (math.isfinite(pga) and pga >= 0):
-                self.faults.report(topic, msg.station_id, f"pga_mps2 = {pga}")
-                pga = math.inf  # an alert is never weakened by a bad value: every rule fires
-            epoch = self.block_clock.epoch_s.get(msg.station_id)
+            trigger, pga, problems = alert_values(msg)
+            for problem in problems:
+                self.faults.report(topic, sid, problem)
+            epoch = self.block_clock.epoch_s.get(sid)
             fired = math.nan if epoch is None else seconds(msg.trigger_time) - epoch
-            a = self.decider.alert(
-                trigger or "unknown",
-                msg.station_id,
-                pga,
-                float(msg.jma_intensity),
-                fired,
-                self._now(),
-            )
+            a = self.decider.alert(trigger, sid, pga, float(msg.jma_intensity), fired, self._now())
             self.alert_log.info(
                 f"{a.station_id} {a.trigger}",
                 f"earthquake alert {a.trigger} at {a.station_id}; its motion reaches the "
@@ -318,17 +284,9 @@ class SafetyNode(Node):
             braking = None if problem else braking_of(msg)
             if not problem and braking != self._train_braking:
                 self._train_braking = braking
-                if braking is None:
-                    self.get_logger().warning(
-                        "the train does not say its braking: the what-ifs assume the packaged "
-                        "rates (data/control/braking.toml)"
-                    )
-                elif braking != default_braking() and self.lookahead is not None:
-                    self.get_logger().warning(
-                        f"the train brakes at {braking.service_mps2:g} / "
-                        f"{braking.emergency_mps2:g} m/s^2 after {braking.delay_s:g} s, not "
-                        "the packaged rates: the what-ifs take the train's"
-                    )
+                note = braking_change_note(braking, self.lookahead is not None)
+                if note:
+                    self.get_logger().warning(note)
             self.decider.train_state(problem, self._now(seconds(msg.header.stamp)), braking)
             if problem:
                 self.faults.report(self.params["train_state_topic"], msg.train_id or "?", problem)

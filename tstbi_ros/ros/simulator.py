@@ -18,7 +18,6 @@ from __future__ import annotations
 import threading
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tstbi_msgs.msg import GroundMotion, TrainResponse, TrainState
 
 from tstbi_ros.control.train_state import TrainStateCheck
@@ -45,6 +44,7 @@ from tstbi_ros.ros.params import (
     declare_parameters,
     positive,
 )
+from tstbi_ros.ros.qos import RELIABLE_DEEP
 from tstbi_ros.ros.writers import describe_writers, writer_seq
 
 PARAMS = [
@@ -75,10 +75,6 @@ PARAMS = [
     Param("exit_at_end", False, "finish when every station has ended its stream"),
     Param("lockstep", False, "lockstep replay: report progress, TrainState ages not checked"),
 ]
-
-RELIABLE_DEEP = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE
-)
 
 
 class SimulatorNode(Node):
