@@ -65,3 +65,17 @@ def test_a_restriction_relaxed_before_the_first_answer_is_counted(tmp_path):
             w.write(topic, serialize_message(m), (k + 1) * 1000)
     run = measure_run(bag)  # no search answered in it: the CAUTION came with none in hand
     assert run["relaxed_before_answer"] is True and run["searches_answered"] == 0
+
+
+def test_the_first_answer_begun_after_the_alert_is_read_from_the_log(tmp_path):
+    from tstbi_ros.bench.decision import answer_times
+
+    log = tmp_path / "pipeline.log"
+    log.write_text(
+        "[safety] [INFO] [100.50] [safety]: look-ahead at model t 1.35 s (300 km/h): target "
+        "260 km/h [260 km/h safe] in 0.40 s\n"
+        "[train] [INFO] [100.60] [train]: model t 1.79 s: advisory #3 level 2\n"
+        "[safety] [INFO] [102.25] [safety]: look-ahead at model t 1.80 s (300 km/h): target "
+        "250 km/h [260 km/h unsafe, 250 km/h safe] in 1.75 s\n"
+    )
+    assert answer_times(log) == [(100.5, 100.1), (102.25, 100.5)]

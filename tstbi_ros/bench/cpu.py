@@ -85,9 +85,11 @@ class CpuShares:
             if pid not in stats:
                 continue
             ppid, cpu = stats[pid]
-            if pid not in self.roles:
-                parent = self.roles.get(ppid, "")
-                self.roles[pid] = role(_cmdline(pid), parent)
+            # named again at every sample: between fork and exec a spawned process still
+            # has its parent's command line (the look-ahead read as the safety node)
+            cmd = _cmdline(pid)
+            if cmd:
+                self.roles[pid] = role(cmd, self.roles.get(ppid, ""))
             self.cpu[pid] = cpu
 
     def _run(self) -> None:

@@ -12,9 +12,10 @@ times each, and reads each run's bag:
   target (cause ``instant_table``; NaN when the table did not speak: the what-ifs answered
   first, or the train's speed met its target);
 - ``time_to_first_answer_s``, ``first_answer_target_kmh``, ``searches_answered``: when the
-  first search answered (the safety node's ``/diagnostics`` carry each answer's wall time and
-  target), what it said, and how many answered in the run - a search whose answer changes no
-  advisory (the current speed judged safe) has no advisory to carry it;
+  first search begun after the alert answered (from the safety node's log lines, stamped by
+  ROS; without a log, from ``/diagnostics``, which carry each answer's wall time and target),
+  what it said (NaN from the log), and how many answered in the run - a search whose answer
+  changes no advisory (the current speed judged safe) has no advisory to carry it;
 - ``peaks``: each safety index's peak over its limit (``peak_over_limit``), and
   ``within_limits`` (every one below 1) for the early-warning runs;
 - ``relaxed_before_answer``: an advisory after the first alert lower than the one before it,
@@ -55,8 +56,26 @@ SAFETY = ("derailment_factor", "wheel_unloading", "wheelset_lateral_force")
 EARLY_WARNING_PGA_G = 0.225
 
 
-def measure_run(bag: Path) -> dict:
-    """The decision figures of one recorded pipeline run."""
+def answer_times(log: Path) -> list[tuple[float, float]]:
+    """(wall time answered, wall time begun) of every look-ahead search in a pipeline's log:
+    the safety node's "look-ahead at model t ... in N s" lines, stamped by ROS."""
+    out = []
+    for line in log.read_text(errors="replace").splitlines():
+        if "[safety]" not in line or "look-ahead at model t" not in line:
+            continue
+        try:
+            stamp = float(line.split("[")[3].split("]")[0])
+            took = float(line.rsplit(" in ", 1)[1].split()[0])
+        except (IndexError, ValueError):
+            continue
+        out.append((stamp, stamp - took))
+    return out
+
+
+def measure_run(bag: Path, answers_logged: list[tuple[float, float]] | None = None) -> dict:
+    """The decision figures of one recorded pipeline run; ``answers_logged``: the searches'
+    (answered, begun) wall times from its log (:func:`answer_times`), which time the first
+    answer begun after the alert exactly (``/diagnostics`` at 1 Hz can miss one)."""
     from rosbags.highlevel import AnyReader
 
     alert_at = math.nan
@@ -104,6 +123,12 @@ def measure_run(bag: Path) -> dict:
                 last = m
     first = answers.get(min(answers)) if answers else None
     answered_at = float(first["lookahead_last_answer_s"]) if first else math.inf
+    first_target = float(first["lookahead_last_target_kmh"]) if first else math.nan
+    if answers_logged is not None:  # the first search begun after the alert, from the log
+        # (begun is the answer's stamp less its logged duration, to 10 ms)
+        after = sorted(a for a, begun in answers_logged if begun >= alert_at - 0.01)
+        answered_at = after[0] if after else math.inf
+        first_target = math.nan
     before = [lv for at, lv in levels if at < answered_at]  # before the model's first answer
     relaxed = any(b < a for a, b in itertools.pairwise(before))
     peaks = {}
@@ -114,12 +139,10 @@ def measure_run(bag: Path) -> dict:
     return {
         "time_to_target_s": target_at - alert_at,
         "time_to_instant_target_s": instant_at - alert_at,
-        "time_to_first_answer_s": float(first["lookahead_last_answer_s"]) - alert_at
-        if first
+        "time_to_first_answer_s": answered_at - alert_at
+        if math.isfinite(answered_at)
         else math.nan,
-        "first_answer_target_kmh": float(first["lookahead_last_target_kmh"])
-        if first
-        else math.nan,
+        "first_answer_target_kmh": first_target,
         "searches_answered": max(answers) if answers else 0,
         "peak_over_limit": peaks,
         "within_limits": bool(peaks) and all(v < 1.0 for v in peaks.values()),
@@ -167,7 +190,7 @@ def _runs(runs: int, load: int, tmp: Path, as_json: bool) -> dict:
             if code != 0:
                 run["failure"] = _failure(folder)
             if (folder / "bag").exists():
-                run.update(measure_run(folder / "bag"))
+                run.update(measure_run(folder / "bag", answer_times(folder / "pipeline.log")))
             run["cpu_share"] = {name: round(v, 4) for name, v in cpu.items()}
             out[key].append(run)
             if not as_json:

@@ -25,11 +25,13 @@ from tstbi_ros.safety.lookahead import LookaheadSetup
 
 PAUSE_LAG_S = 0.015  # the simulator this far behind the newest block (beyond its length): hold
 RESUME_LAG_S = 0.005  # and release below this
+HOLD_BOUND_S = 1.0  # an alert waiting this long for a what-if answer: no more holds
 
 
 class LookaheadRunner:
     """Runs the decider's searches for one safety node. ``decide`` is called (under
-    ``lock``) after each answer; ``now`` maps a sample time to the decision loop's clock."""
+    ``lock``) after each answer; ``now`` maps a sample time to the decision loop's clock;
+    ``search``: a search already built (else one is, from ``setup`` and ``mode``)."""
 
     def __init__(
         self,
@@ -44,6 +46,7 @@ class LookaheadRunner:
         log,
         workers: int = 0,
         scheduler: str = "",
+        search=None,
     ) -> None:
         self.mode = mode
         self.decider, self.records, self.lock = decider, records, lock
@@ -52,7 +55,9 @@ class LookaheadRunner:
         self.last_answer = (math.nan, math.nan)  # (wall time, target m/s) of the newest
         self.closed = False
         self.failure = ""  # the last search's failure, until one answers
-        if mode == "blocking":
+        if search is not None:  # one built already (a test's)
+            self.search = search
+        elif mode == "blocking":
             from tstbi_ros.safety.lookahead import build_lookahead
 
             self.search = build_lookahead(setup)
@@ -93,10 +98,15 @@ class LookaheadRunner:
         than :data:`PAUSE_LAG_S` of model time beyond the newest block's own length
         ``block_s`` (a block of 50 ms is answered as a whole: its responses can only follow
         it); release them below :data:`RESUME_LAG_S`. (Counted from the newest sample alone,
-        every block paused the what-ifs until its responses were decided on.)"""
+        every block paused the what-ifs until its responses were decided on.) The holds are
+        bounded: once an alert has waited :data:`HOLD_BOUND_S` for an answer of a what-if
+        begun after it, the what-ifs run whatever the lag (the answer's deadline first)."""
         pause = getattr(self.search, "pause", None)
         newest = self.records.newest_time_s()
         if pause is None or not math.isfinite(newest):
+            return
+        if self.decider.answer_wait_s(self.now(math.nan)) > HOLD_BOUND_S:
+            pause.clear()  # the answer first: an alert has waited too long for it
             return
         lag = newest - self.decider.model_time - block_s
         if lag > PAUSE_LAG_S:
@@ -124,7 +134,7 @@ class LookaheadRunner:
             self.log.info(
                 f"look-ahead at model t {request.t_s:.2f} s ({request.speed_mps * 3.6:.0f} "
                 f"km/h): target {target * 3.6:.0f} km/h [{text}] in "
-                f"{time.perf_counter() - wall:.1f} s"
+                f"{time.perf_counter() - wall:.2f} s"
             )
             with self.lock:
                 self.failure = ""

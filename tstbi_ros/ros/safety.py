@@ -69,7 +69,7 @@ LATCHED = ADVISORY_QOS
 class SafetyNode(Node):
     PARAMETERS = PARAMS  # what it declares (the launcher checks launch files with it)
 
-    REALTIME_PRIORITY = 10  # below the simulator it waits for; its look-ahead runs SCHED_IDLE
+    REALTIME_PRIORITY = 10  # below the simulator it waits for; its look-ahead runs at nice -3
 
     def __init__(self, node_name: str = "safety", **kwargs) -> None:
         super().__init__(node_name, **kwargs)

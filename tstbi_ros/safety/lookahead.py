@@ -283,7 +283,7 @@ class LookaheadSetup:
     irregularity: str  # low, high, none
     irregularity_seed: int
     start_m: float
-    niceness: int = 10
+    niceness: int = -3  # the look-ahead processes' nice value (see _lookahead_priority)
     approach_length_m: float | None = None  # None: the bridge file's
 
 
@@ -314,19 +314,22 @@ def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
     return la
 
 
-def _yield_priority(setup: LookaheadSetup) -> None:
-    """The live simulator comes first: a look-ahead process runs only on CPU time nobody
-    else wants (SCHED_IDLE; where that is not allowed, a lower priority at least)."""
+def _lookahead_priority(setup: LookaheadSetup) -> None:
+    """A share of the CPU above ordinary work and below the live nodes: nice
+    ``setup.niceness`` (-3), while the simulator and the safety node run real-time (or at
+    nice -5 where that is not allowed). Not SCHED_IDLE: beside one busy process at nice 0
+    the what-ifs then got next to nothing (first answer 3.1 s after the demo's alert, 7.2 s
+    after the early warning's: `tstbi bench --decision --background-load 1`). Where a
+    negative nice is not allowed it stays at ordinary priority."""
+    import contextlib
     import os
 
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):  # not Linux, or not allowed
-        os.nice(setup.niceness)
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, 0, setup.niceness)
 
 
 def _serve(setup: LookaheadSetup, conn, pause) -> None:
-    _yield_priority(setup)
+    _lookahead_priority(setup)
     la = build_lookahead(setup)
     la.pause = pause
     conn.send("ready")
@@ -401,7 +404,7 @@ _WORKER: dict = {}  # in a worker process: the look-ahead model, built once per 
 
 
 def _pool_init(setup: LookaheadSetup, pause) -> None:
-    _yield_priority(setup)
+    _lookahead_priority(setup)
     la = build_lookahead(setup)
     la.pause = pause
     _WORKER[setup] = la
