@@ -317,10 +317,10 @@ def build_lookahead(setup: LookaheadSetup) -> SpeedLookahead:
 def _lookahead_priority(setup: LookaheadSetup) -> None:
     """A share of the CPU above ordinary work and below the live nodes: nice
     ``setup.niceness`` (-3), while the simulator and the safety node run real-time (or at
-    nice -5 where that is not allowed). Not SCHED_IDLE: beside one busy process at nice 0
-    the what-ifs then got next to nothing (first answer 3.1 s after the demo's alert, 7.2 s
-    after the early warning's: `tstbi bench --decision --background-load 1`). Where a
-    negative nice is not allowed it stays at ordinary priority."""
+    nice -5 where that is not allowed): beside a busy neighbour at nice 0 it still gets
+    its share (under SCHED_IDLE it got next to nothing; the figures, both ways, are in
+    docs/performance.md: `tstbi bench --decision --background-load 1`). Where a negative
+    nice is not allowed it stays at ordinary priority."""
     import contextlib
     import os
 
