@@ -26,7 +26,8 @@ def _advisory(t: float, level: int, target_kmh: float, causes: list[str]) -> Spe
     return m
 
 
-def test_the_instant_tables_target_is_timed_apart_from_the_lookaheads(tmp_path):
+def _bag(tmp_path, msgs):
+    """A bag of alerts and advisories, in the order given."""
     bag = tmp_path / "bag"
     with BagWriter(bag) as w:
         for topic, kind in (
@@ -34,36 +35,33 @@ def test_the_instant_tables_target_is_timed_apart_from_the_lookaheads(tmp_path):
             ("/speed_advisory", "tstbi_msgs/msg/SpeedAdvisory"),
         ):
             w.add_topic(topic, message_definition(kind), [qos_dict()])
-        msgs = [
-            ("/earthquake_alert", _stamped(EarthquakeAlert(), 10.0)),
-            ("/speed_advisory", _advisory(10.4, 2, 275.0, ["instant_table"])),
-            ("/speed_advisory", _advisory(10.8, 2, 260.0, ["wheelset_lateral_force"])),
-        ]
         for k, (topic, m) in enumerate(msgs):
             w.write(topic, serialize_message(m), (k + 1) * 1000)
-    run = measure_run(bag)
+    return bag
+
+
+def test_the_instant_tables_target_is_timed_apart_from_the_lookaheads(tmp_path):
+    msgs = [
+        ("/earthquake_alert", _stamped(EarthquakeAlert(), 10.0)),
+        ("/speed_advisory", _advisory(10.4, 2, 275.0, ["instant_table"])),
+        ("/speed_advisory", _advisory(10.8, 2, 260.0, ["wheelset_lateral_force"])),
+    ]
+    run = measure_run(_bag(tmp_path, msgs))
     assert math.isclose(run["time_to_instant_target_s"], 0.4, abs_tol=1e-6)
     assert math.isclose(run["time_to_target_s"], 0.8, abs_tol=1e-6)
     assert run["relaxed_before_answer"] is False
 
 
 def test_a_restriction_relaxed_before_the_first_answer_is_counted(tmp_path):
-    bag = tmp_path / "bag"
-    with BagWriter(bag) as w:
-        for topic, kind in (
-            ("/earthquake_alert", "tstbi_msgs/msg/EarthquakeAlert"),
-            ("/speed_advisory", "tstbi_msgs/msg/SpeedAdvisory"),
-        ):
-            w.add_topic(topic, message_definition(kind), [qos_dict()])
-        msgs = [
-            ("/speed_advisory", _advisory(9.0, 1, math.nan, ["waiting"])),  # before the alert
-            ("/earthquake_alert", _stamped(EarthquakeAlert(), 10.0)),
-            ("/speed_advisory", _advisory(10.4, 2, 40.0, ["instant_table"])),
-            ("/speed_advisory", _advisory(15.6, 1, math.nan, ["assessment_pending"])),
-        ]
-        for k, (topic, m) in enumerate(msgs):
-            w.write(topic, serialize_message(m), (k + 1) * 1000)
-    run = measure_run(bag)  # no search answered in it: the CAUTION came with none in hand
+    msgs = [
+        ("/speed_advisory", _advisory(9.0, 1, math.nan, ["waiting"])),  # before the alert
+        ("/earthquake_alert", _stamped(EarthquakeAlert(), 10.0)),
+        ("/speed_advisory", _advisory(10.4, 2, 40.0, ["instant_table"])),
+        ("/speed_advisory", _advisory(15.6, 1, math.nan, ["assessment_pending"])),
+    ]
+    run = measure_run(
+        _bag(tmp_path, msgs)
+    )  # no search answered in it: the CAUTION came with none in hand
     assert run["relaxed_before_answer"] is True and run["searches_answered"] == 0
 
 
