@@ -22,16 +22,17 @@ def test_roles_from_command_lines():
 
 
 def test_a_busy_child_takes_its_share_and_the_load_ends_with_its_block():
-    code = "import time\nt = time.process_time()\nwhile time.process_time() - t < 1.0: pass\n"
+    # 1 s of CPU, then alive and idle long enough for a sample to see all of it
+    code = (
+        "import time\nt = time.process_time()\n"
+        "while time.process_time() - t < 1.0: pass\ntime.sleep(1.0)\n"
+    )
     root = subprocess.Popen([sys.executable, "-c", code])
     shares = CpuShares(root.pid, period_s=0.05)
     root.wait()
-    time.sleep(0.1)
     got = shares.stop()
-    share = sum(got.values())
-    cores = os.cpu_count() or 1
-    # ~1 CPU second (less what it spent before the first sample) over wall time x cores
-    assert 0.5 / (shares.wall_s * cores) < share <= 1.2 / (shares.wall_s * cores), got
+    cpu_s = sum(got.values()) * shares.wall_s * (os.cpu_count() or 1)
+    assert 0.9 <= cpu_s < 1.5, (got, shares.wall_s)  # its second (in 10 ms ticks) and start
     with background_load(2) as pids:
         assert len(pids) == 2 and all(Path(f"/proc/{p}").exists() for p in pids)
     time.sleep(0.05)
