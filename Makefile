@@ -52,7 +52,7 @@ lint: setup
 # In parallel (pytest-xdist), each worker on a ROS domain of its own (tests/conftest.py);
 # more workers than cores, since the end-to-end cases mostly wait on real time.
 TEST_WORKERS ?= 3
-PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist load --durations=15
+PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal --durations=15
 
 test: lint
 	$(PYTEST)

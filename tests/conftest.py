@@ -189,29 +189,11 @@ def keys(tmp_path):
     return folder
 
 
-# The heaviest tests and their seconds in a quiet fresh-clone run (2026-12-21, 3 workers on
-# 2 vCPU): started first, so that none of them is the last one running. An order, not a limit.
-HEAVIEST_S = {
-    "tests/evaluate/test_evaluate_policy.py::test_the_quick_matrix_and_its_headline": 337,
-    "tests/safety/test_closed_loop.py::test_early_warning_closed_loop_keeps_the_indices": 256,
-    "tests/safety/test_calibration.py::test_calibration_is_conservative_where_the_policy": 172,
-    "tests/randomvib/test_pem.py::test_taller_piers_lower_the_bridge_and_the_reliability": 124,
-    "tests/ros/test_pipeline.py::test_el_centro_reduces_speed_or_stops": 97,
-    "tests/randomvib/test_pem.py::test_one_case_writes_its_spectra_and_sigmas": 88,
-}
-
-
-def _heaviness(item: pytest.Item) -> float:
-    return max((s for key, s in HEAVIEST_S.items() if item.nodeid.startswith(key)), default=0)
-
-
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """The end-to-end (slow) tests first, the heaviest of them (:data:`HEAVIEST_S`) at the
-    front, the rest in their modules' order. With ``--dist load`` (the Makefile's) the workers
-    take them in this order, one at a time to begin with: each starts on a long one and the
-    short ones fill in at the end, instead of one worker finishing a four-minute test alone
-    while the others are idle."""
-    items.sort(key=lambda item: (item.get_closest_marker("slow") is None, -_heaviness(item)))
+    """The end-to-end (slow) tests first, in their modules' order: the workers start on the
+    long ones and share out the short ones at the end, instead of one worker finishing a
+    two-minute test alone while the others are idle."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 @pytest.fixture(scope="session", autouse=True)
