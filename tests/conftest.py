@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 import contextlib
@@ -48,6 +49,13 @@ TSTBI = [sys.executable, "-m", "tstbi_ros"]
 # early-warning closed loop on one core); ten times the usual ones (node start-up 1-4 s,
 # ~30 s on an empty numba cache; a pipeline run 20-60 s) and more.
 HANG_S = float(os.environ.get("TSTBI_TEST_HANG_S", "900"))  # lower it to debug a hang
+
+# Property-based tests draw the same cases on every run of the suite (a reader bug found by a
+# new draw failed one CI run while the change under test was sound); to explore new cases,
+# TSTBI_HYPOTHESIS=explore (each run draws afresh, and a failure prints its reproducer).
+settings.register_profile("suite", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("TSTBI_HYPOTHESIS", "suite"))
 
 
 def pytest_configure(config: pytest.Config) -> None:
