@@ -560,3 +560,5 @@ def test_a_dead_lookahead_process_is_an_error_on_diagnostics(spawn, feeder):
         pass
     (st, *_) = error()
     assert "exited" in st.message, st.message
+    feeder.executor.spin_once(timeout_sec=0.2)  # the advisory in force (transient-local)
+    assert feeder.advisories and all(a.level != 0 for a in feeder.advisories)  # no PROCEED
