@@ -74,12 +74,16 @@ def build_modal(
     f_cut_hz: float = 80.0,
     zeta: float = 0.03,
     max_modes: int = 400,
+    first_count: int = 240,
     progress=None,
 ) -> ModalStructure:
     """``progress(1)`` is called after the eigen-solution and after the static influence
-    solutions (a progress bar's update)."""
+    solutions (a progress bar's update). The eigen-solution asks for ``first_count`` modes,
+    doubled (to at most ``max_modes``) until the highest passes ``f_cut_hz``: the packaged
+    bridge has 200-240 below 80 Hz whatever its approach length, and each round is a solution
+    from the start (60 and 120 modes first cost a third more)."""
     m, k = structure.mass.tocsc(), structure.stiffness.tocsc()
-    count = 60
+    count = min(first_count, max_modes)
     while True:  # enough modes to pass the cut-off frequency
         # a fixed start vector: ARPACK otherwise starts at random, and within the clusters of
         # nearly equal girder modes the basis (and the last bits of every result) would
