@@ -14,6 +14,7 @@ retained motions are the wheelsets on Hertz + local track springs, ~200 rad/s, a
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,6 +60,25 @@ from tstbi_ros.model.stepper import (
 from tstbi_ros.model.train import Consist, wheelset_dof
 
 WS = wheelset_dof()  # (4 wheelsets, 4 DOFs) within a car
+
+
+# the rail shapes packed per component (``pack_rail_modes``), kept per modal basis: every
+# what-if builds a Simulation on the same basis, and packing it takes ~80 ms
+_PACKED: dict[int, tuple[weakref.ref, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+
+def _packed_rail_modes(modal: ModalStructure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``pack_rail_modes`` of this basis's rail shapes, computed once per basis (shared: the
+    steps only read them)."""
+    shapes = modal.rail_shapes
+    hit = _PACKED.get(id(shapes))
+    if hit is not None and hit[0]() is shapes:
+        return hit[1]
+    n_line = modal.structure.line_x_m.size
+    packed = pack_rail_modes(np.ascontiguousarray(shapes.reshape(4, n_line, 2, -1)))
+    key = id(shapes)
+    _PACKED[key] = (weakref.ref(shapes, lambda _ref: _PACKED.pop(key, None)), packed)
+    return packed
 
 
 class DivergedError(RuntimeError):
@@ -210,7 +230,7 @@ class Simulation:
         self._c = 2 * modal.zeta * modal.omega
         n_line = s.line_x_m.size
         self._shapes = np.ascontiguousarray(modal.rail_shapes.reshape(4, n_line, 2, -1))
-        self._packed_shapes, self._mode_index, self._n_sig = pack_rail_modes(self._shapes)
+        self._packed_shapes, self._mode_index, self._n_sig = _packed_rail_modes(modal)
         self._infl = np.ascontiguousarray(modal.rail_influence.reshape(4, n_line, 2, -1))
         self._phi_w = np.zeros((4, consist.n_wheelsets, n_modes))
         self._irr = np.zeros((6, consist.n_wheelsets))  # zl, zr, yl, yr, dyl/dt, dyr/dt
