@@ -82,23 +82,49 @@ def run_case(
 ) -> list[tuple[float, bool]]:
     """(predicted R, survived) for every path and prediction time; a modulated process's
     estimator is given its modulation function unless ``modulation_known`` is false."""
+    (pairs,) = run_estimators(
+        case, ((modulation_known, bounded),), n_paths, horizon_s, predict_at_s, seed
+    )
+    return pairs
+
+
+def run_estimators(
+    case: Case,
+    estimators: tuple[tuple[bool, bool], ...],
+    n_paths: int = 2000,
+    horizon_s: float = 5.0,
+    predict_at_s: tuple[float, ...] = (1.5, 2.5, 4.0, 6.0, 8.0),
+    seed: int = 0,
+) -> list[list[tuple[float, bool]]]:
+    """:func:`run_case` for several estimators, each ``(modulation_known, bounded)``, on the
+    same sample paths in one pass (the paths and the barrier crossings are the same for all)."""
     rng = np.random.default_rng(seed)
     seconds = max(predict_at_s) + horizon_s + 0.01
     x = sample_paths(case, n_paths, seconds, rng)
-    modulation = _envelope if case.modulated and modulation_known else None
-    fp = FirstPassage(n_paths, tau_s=1.0, min_time_s=0.5, modulation=modulation, bounded=bounded)
+    passages = [
+        FirstPassage(
+            n_paths,
+            tau_s=1.0,
+            min_time_s=0.5,
+            modulation=_envelope if case.modulated and known else None,
+            bounded=bounded,
+        )
+        for known, bounded in estimators
+    ]
     b = np.full(n_paths, case.barrier_sigma)
-    out = []
+    out: list[list[tuple[float, bool]]] = [[] for _ in estimators]
     marks = {round(t * FS_HZ): t for t in predict_at_s}
     for k in range(x.shape[0]):
-        fp.update(k / FS_HZ, x[k])
+        for fp in passages:
+            fp.update(k / FS_HZ, x[k])
         if k not in marks:
             continue
-        _, rel = fp.reliability(b, -b if case.two_sided else None, horizon_s)
         future = x[k : k + round(horizon_s * FS_HZ) + 1]
         crossed = (np.abs(future) if case.two_sided else future) >= b
         survived = np.logical_not(np.any(crossed, axis=0))
-        out += [(float(r), bool(ok)) for r, ok in zip(rel, survived, strict=True)]
+        for fp, pairs in zip(passages, out, strict=True):
+            _, rel = fp.reliability(b, -b if case.two_sided else None, horizon_s)
+            pairs += [(float(r), bool(ok)) for r, ok in zip(rel, survived, strict=True)]
     return out
 
 
@@ -173,14 +199,16 @@ def calibration(n_paths: int = 2000, quick: bool = False) -> dict:
     results, informative = [], []
     worst = worst_upper = point_worst = point_upper = math.inf
     for i, case in enumerate(cases):
-        res = _case_result(case, run_case(case, n_paths=n_paths, seed=i))
+        # the node's estimator, the point estimate, and (modulated) the modulation unknown
+        kinds = ((True, True), (True, False)) + (((False, True),) if case.modulated else ())
+        pairs = run_estimators(case, kinds, n_paths=n_paths, seed=i)
+        res = _case_result(case, pairs[0])
         low, high = _margins(res["bins"])
         worst, worst_upper = min(worst, low), min(worst_upper, high)
         results.append(res)
         if case.modulated:
-            pairs = run_case(case, n_paths=n_paths, seed=i, modulation_known=False)
-            informative.append(_case_result(case, pairs))
-        point = _case_result(case, run_case(case, n_paths=n_paths, seed=i, bounded=False))
+            informative.append(_case_result(case, pairs[2]))
+        point = _case_result(case, pairs[1])
         p_low, p_high = _margins(point["bins"])
         point_worst, point_upper = min(point_worst, p_low), min(point_upper, p_high)
     info_low = min((_margins(r["bins"])[0] for r in informative), default=math.inf)
