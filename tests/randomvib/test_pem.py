@@ -126,8 +126,9 @@ def test_a_sweep_runs_the_same_on_local_processes_and_on_a_dask_cluster(tmp_path
 @pytest.mark.slow
 def test_taller_piers_lower_the_bridge_and_the_reliability():
     """Zeng et al. 2015 figs. 19-22: reliability falls with pier height (the lateral car-body
-    acceleration's most); the lateral girder frequency falls with it."""
-    short, tall = (run_pem(replace(SHORT, pier_height_m=h)) for h in (10.0, 40.0))
+    acceleration's most); the lateral girder frequency falls with it. The bridge file's 20 m
+    piers (the cached default basis) against 40 m ones (one basis more to build)."""
+    short, tall = run_pem(SHORT), run_pem(replace(SHORT, pier_height_m=40.0))
     assert (
         tall.spectra["girder_lateral"]["dominant_hz"]
         < short.spectra["girder_lateral"]["dominant_hz"]
@@ -166,9 +167,10 @@ def test_a_diverged_response_gives_no_reliability():
     assert diverged(model, moments)
 
 
-@pytest.mark.slow
 def test_one_case_writes_its_spectra_and_sigmas(tmp_path):
-    out = tstbi("pem", "--cars", "motor,trailer", "--out", str(tmp_path), check=True)
+    """The command's outputs (what it prints, pem.json, spectra.npz, the PSD plots, sigma.csv)
+    on the reduced case: the full one's figures are the sweeps' and the table's."""
+    out = tstbi("pem", "--cars", "motor,trailer", "--quick", "--out", str(tmp_path), check=True)
     assert "reliability wheelset_lateral_force" in out.stdout
     doc = json.loads((tmp_path / "pem.json").read_text())
     assert set(doc["reliability"]) == {

@@ -29,7 +29,9 @@ def register(sub) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="the reduced Monte Carlo case; with --table a small table (2 cars, 2.5 s, 2 speeds)",
+        help="one case or a sweep at the reduced resolution (16 irregularity and ground bins, "
+        "3 s); with --check-mc the reduced Monte Carlo case; with --table a small table "
+        "(2 cars, 2.5 s, 2 speeds)",
     )
     p.add_argument("--paths", type=int, default=None, help="Monte Carlo sample paths")
     p.add_argument(
@@ -58,16 +60,31 @@ def _pem_cars(ns: argparse.Namespace) -> tuple[str, ...] | None:
 
 
 def _pem_case(ns: argparse.Namespace):
+    """The case the options name; ``--quick``: at the Monte Carlo check's reduced resolution
+    and duration (a check of the machinery, not figures to quote)."""
+    from dataclasses import replace
+
+    from tstbi_ros.randomvib.montecarlo import QUICK_CASE
     from tstbi_ros.randomvib.pem import PemCase
 
     cars = _pem_cars(ns)
-    return PemCase(
+    case = PemCase(
         speed_kmh=ns.speed,
         site=ns.site,
         pga_g=ns.pga,
         pier_height_m=ns.pier_height,
         cars=cars,
         irregularity=not ns.no_irregularity,
+    )
+    if not ns.quick:
+        return case
+    q = QUICK_CASE
+    return replace(
+        case,
+        irregularity_bins=q.irregularity_bins,
+        ground_bins=q.ground_bins,
+        ground_dense_bins=q.ground_dense_bins,
+        seconds=q.seconds,
     )
 
 
