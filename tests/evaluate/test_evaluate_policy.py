@@ -1,4 +1,4 @@
-"""``tstbi evaluate policy --quick``: the machinery over the quick matrix (12 scenarios, every
+"""``tstbi evaluate policy --quick``: the machinery over the quick matrix (8 scenarios, every
 policy run by the closed loop), its outputs, and the headline: the model's advice is never
 unsafe where a possible decision was safe."""
 
@@ -9,11 +9,11 @@ import json
 import pytest
 from conftest import tstbi
 
-pytestmark = pytest.mark.slow  # ~12 scenarios x 4 policies: `make test`, not `make test-fast`
+pytestmark = pytest.mark.slow  # 8 scenarios x 4 policies: `make test`, not `make test-fast`
 
 
-# ~300 s here on a quiet machine beside the suite's other workers, ~520 s beside a CPU-bound
-# process: its hang guards are 10 x that
+# ~110 s of one core alone, ~200 s here beside the suite's other workers, ~350 s beside a
+# CPU-bound process: its hang guards are 10 x that
 @pytest.mark.timeout(3600)
 def test_the_quick_matrix_and_its_headline(tmp_path):
     out = tmp_path / "ev"
@@ -25,7 +25,7 @@ def test_the_quick_matrix_and_its_headline(tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     summary = json.loads(r.stdout)
     rows = json.loads((out / "scenarios.json").read_text())["scenarios"]
-    assert len(rows) == 12 and summary["overall"]["model"]["scenarios"] == 12
+    assert len(rows) == 8 and summary["overall"]["model"]["scenarios"] == 8
     for row in rows:
         p = row["policies"]
         assert set(p) == {"none", "threshold", "model", "best"}

@@ -31,7 +31,7 @@ def test_the_packaged_matrix_is_the_issues_default():
     assert m.speed_kmh == (200.0, 300.0, 350.0) and m.warning_s == (0.0, 5.0, 10.0, 20.0)
     assert len(m.scenarios()) == 7 * 6 * 3 * 4 and m.threshold_gal == 40.0
     quick = load_matrix(quick=True)
-    assert len(quick.scenarios()) == 12
+    assert len(quick.scenarios()) == 8
     # the longest approach first: a pool starts on the slowest cells
     first = quick.scenarios()[0]
     assert first.warning_s == 5.0
