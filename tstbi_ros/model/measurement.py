@@ -38,7 +38,6 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
-from scipy import signal
 
 from tstbi_ros.criteria.filters import sos_step
 from tstbi_ros.datafiles import DataFileError, load_packaged, reject_unknown, require
@@ -110,6 +109,8 @@ def new_state(
     cfg: MeasurementConfig, dt_s: float, p_static_n: np.ndarray, p_n: np.ndarray, q_n: np.ndarray
 ) -> MeasurementState:
     """A state at rest on the forces ``p_n``, ``q_n`` (the run's first)."""
+    from scipy import signal  # here: the nodes that only read Evaluated start ~1 s sooner
+
     fs = 1.0 / dt_s
     if not cfg.lowpass_hz < 0.45 * fs:
         raise ValueError(

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 from tstbi_ros.criteria.filters import sos_step
 from tstbi_ros.criteria.limits import IndexLimit
@@ -96,6 +95,8 @@ class Evaluator:
             self._dt = dt
             fs = 1.0 / dt
             wn = min(self.rule.cutoff_hz, 0.45 * fs)
+            from scipy import signal  # here: importing the node modules ~1 s sooner
+
             self._sos = signal.butter(2, wn, "lowpass", fs=fs, output="sos")
             zi = signal.sosfilt_zi(self._sos)  # (sections, 2): steady state at unit input
             self._zi = np.ascontiguousarray(zi[:, :, None] * self._v[0][None, None, :])
