@@ -97,33 +97,35 @@ def run_estimators(
     seed: int = 0,
 ) -> list[list[tuple[float, bool]]]:
     """:func:`run_case` for several estimators, each ``(modulation_known, bounded)``, on the
-    same sample paths in one pass (the paths and the barrier crossings are the same for all)."""
+    same sample paths in one pass (the paths and the barrier crossings are the same for all,
+    and the bound and the point estimate read the same running estimates)."""
     rng = np.random.default_rng(seed)
     seconds = max(predict_at_s) + horizon_s + 0.01
     x = sample_paths(case, n_paths, seconds, rng)
-    passages = [
-        FirstPassage(
+    passages = {
+        known: FirstPassage(
             n_paths,
             tau_s=1.0,
             min_time_s=0.5,
             modulation=_envelope if case.modulated and known else None,
-            bounded=bounded,
         )
-        for known, bounded in estimators
-    ]
+        for known in {known for known, _ in estimators}
+    }
     b = np.full(n_paths, case.barrier_sigma)
     out: list[list[tuple[float, bool]]] = [[] for _ in estimators]
     marks = {round(t * FS_HZ): t for t in predict_at_s}
     for k in range(x.shape[0]):
-        for fp in passages:
+        for fp in passages.values():
             fp.update(k / FS_HZ, x[k])
         if k not in marks:
             continue
         future = x[k : k + round(horizon_s * FS_HZ) + 1]
         crossed = (np.abs(future) if case.two_sided else future) >= b
         survived = np.logical_not(np.any(crossed, axis=0))
-        for fp, pairs in zip(passages, out, strict=True):
-            _, rel = fp.reliability(b, -b if case.two_sided else None, horizon_s)
+        for (known, bounded), pairs in zip(estimators, out, strict=True):
+            _, rel = passages[known].reliability(
+                b, -b if case.two_sided else None, horizon_s, bounded=bounded
+            )
             pairs += [(float(r), bool(ok)) for r, ok in zip(rel, survived, strict=True)]
     return out
 

@@ -212,10 +212,16 @@ class FirstPassage:
         )
 
     def reliability(
-        self, upper: np.ndarray, lower: np.ndarray | None, duration_s: float
+        self,
+        upper: np.ndarray,
+        lower: np.ndarray | None,
+        duration_s: float,
+        bounded: bool | None = None,
     ) -> tuple[float, np.ndarray]:
         """(index reliability, per-channel reliability) of staying below ``upper`` (and above
-        ``lower``, if given) for ``duration_s``; NaN while the estimates are unknown."""
+        ``lower``, if given) for ``duration_s``; NaN while the estimates are unknown.
+        ``bounded``: the bound (True) or the point estimate (False) from the same running
+        estimates; None: this estimator's own."""
         if not self.known or self._bank is None:
             return math.nan, np.full(self.n, math.nan)
         if duration_s <= 0:
@@ -237,13 +243,18 @@ class FirstPassage:
             omega,
             width,
             self._averaging_s(),
-            self.z,
-            self.min_dof,
+            *self._confidence(bounded),
             g2_ahead,
             float(duration_s),
             channels,
         )
         return float(total), channels
+
+    def _confidence(self, bounded: bool | None) -> tuple[float, float]:
+        """(z, minimum degrees of freedom) of the bound, or of the point estimate (0, 0)."""
+        if bounded is None:
+            return self.z, self.min_dof
+        return (CONFIDENCE_Z, MIN_DOF) if bounded else (0.0, 0.0)
 
     def expected_extreme(self, duration_s: float, two_sided: bool) -> np.ndarray:
         """Expected largest value (|value| if two-sided) over ``duration_s`` per channel."""
