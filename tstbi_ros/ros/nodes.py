@@ -168,6 +168,27 @@ def deliver_pending(node, timeout_s: float = 2.0) -> list[str]:
     return pending
 
 
+def _spin_profiled(node, executor, kind: str) -> int:
+    """Spin the node; with ``$TSTBI_PROFILE_DIR`` set, under cProfile on the process's CPU
+    time (the executor's thread: every callback; time waiting is not counted), its statistics
+    written there as ``<kind>-<pid>.prof`` at the end."""
+    folder = os.environ.get("TSTBI_PROFILE_DIR")
+    if not folder:
+        return spin_nodes([node], executor)
+    import cProfile
+    import time
+    from pathlib import Path
+
+    profile = cProfile.Profile(time.process_time)
+    profile.enable()
+    try:
+        return spin_nodes([node], executor)
+    finally:
+        profile.disable()
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        profile.dump_stats(str(Path(folder) / f"{kind}-{os.getpid()}.prof"))
+
+
 def run_node(kind: str, argv: list[str]) -> int:
     """Run one node of ``kind`` with ROS arguments ``argv`` (``--ros-args -p k:=v ...``)."""
     ensure_localhost_discovery()
@@ -214,7 +235,7 @@ def run_node(kind: str, argv: list[str]) -> int:
             # bad input found at start-up: a bag, a file, a type
             _log_error(f"node {kind}: {exc}")
             return EXIT_USAGE
-        return spin_nodes([node], executor)
+        return _spin_profiled(node, executor, kind)
     finally:
         executor.shutdown(timeout_sec=1.0)  # no callback may run while the node is destroyed
         if node is not None:
