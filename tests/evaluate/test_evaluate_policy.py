@@ -1,6 +1,6 @@
 """``tstbi evaluate policy --quick``: the machinery over the quick matrix (8 scenarios, every
 policy run by the closed loop), its outputs, and the headline: the model's advice is never
-unsafe where a possible decision was safe."""
+unsafe where a possible decision was safe, on a subset with such a decision in it."""
 
 from __future__ import annotations
 
@@ -38,6 +38,13 @@ def test_the_quick_matrix_and_its_headline(tmp_path):
         assert p["best"]["worst_ratio"] <= p["none"]["worst_ratio"] or p["best"]["safe"]
         # the threshold stops at its alert where there is one, and never otherwise
         assert p["threshold"]["stopped"] == (row["threshold_alert_s"] is not None)
+    # the headline is tested where it can fail: a cell where line speed is unsafe and a
+    # possible decision safe (site II at 0.3 g with 5 s of warning: 260 km/h)
+    decisive = [
+        r for r in rows if not r["policies"]["none"]["safe"] and r["policies"]["best"]["safe"]
+    ]
+    assert decisive, [(r["scenario"], r["policies"]["best"]["action"]) for r in rows]
+    assert all(r["policies"]["model"]["safe"] for r in decisive), decisive
     by_w = summary["by_warning_s"]
     assert set(by_w) == {"0", "5"}
     assert summary["overall"]["model"]["avoidably_unsafe"] == 0, summary["overall"]
