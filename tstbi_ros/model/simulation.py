@@ -67,15 +67,16 @@ WS = wheelset_dof()  # (4 wheelsets, 4 DOFs) within a car
 _PACKED: dict[int, tuple[weakref.ref, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
 
 
-def _packed_rail_modes(modal: ModalStructure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``pack_rail_modes`` of this basis's rail shapes, computed once per basis (shared: the
-    steps only read them)."""
+def _packed_rail_modes(
+    modal: ModalStructure, shapes_4d: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``pack_rail_modes(shapes_4d)`` (this basis's rail shapes as (4, n_line, 2, n_modes)),
+    computed once per basis (shared: the steps only read them)."""
     shapes = modal.rail_shapes
     hit = _PACKED.get(id(shapes))
     if hit is not None and hit[0]() is shapes:
         return hit[1]
-    n_line = modal.structure.line_x_m.size
-    packed = pack_rail_modes(np.ascontiguousarray(shapes.reshape(4, n_line, 2, -1)))
+    packed = pack_rail_modes(shapes_4d)
     key = id(shapes)
     _PACKED[key] = (weakref.ref(shapes, lambda _ref: _PACKED.pop(key, None)), packed)
     return packed
@@ -230,7 +231,9 @@ class Simulation:
         self._c = 2 * modal.zeta * modal.omega
         n_line = s.line_x_m.size
         self._shapes = np.ascontiguousarray(modal.rail_shapes.reshape(4, n_line, 2, -1))
-        self._packed_shapes, self._mode_index, self._n_sig = _packed_rail_modes(modal)
+        self._packed_shapes, self._mode_index, self._n_sig = _packed_rail_modes(
+            modal, self._shapes
+        )
         self._infl = np.ascontiguousarray(modal.rail_influence.reshape(4, n_line, 2, -1))
         self._phi_w = np.zeros((4, consist.n_wheelsets, n_modes))
         self._irr = np.zeros((6, consist.n_wheelsets))  # zl, zr, yl, yr, dyl/dt, dyr/dt

@@ -88,6 +88,11 @@ def band_bank(sample_rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return np.ascontiguousarray(coeffs), 2 * np.pi * f, math.pi * f / (4 * q_stage)
 
 
+def _confidence(bounded: bool) -> tuple[float, float]:
+    """(z, minimum degrees of freedom) of the bound, or of the point estimate (0, 0)."""
+    return (CONFIDENCE_Z, MIN_DOF) if bounded else (0.0, 0.0)
+
+
 class FirstPassage:
     """Running estimates of ``n_channels`` signals and their first-passage reliability; the
     per-sample loops are compiled (:mod:`tstbi_ros.safety.kernels`). ``modulation``: the
@@ -111,7 +116,7 @@ class FirstPassage:
         self.min_time = min_time_s
         self.n = n_channels
         self.modulation = modulation
-        self.z, self.min_dof = (CONFIDENCE_Z, MIN_DOF) if bounded else (0.0, 0.0)
+        self.z, self.min_dof = _confidence(bounded)
         # per estimate (slow, fast, long): mean, E[x^2], mean squared modulation
         self.state = np.zeros((n_channels, 9))
         self._bank: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -251,10 +256,7 @@ class FirstPassage:
         return float(total), channels
 
     def _confidence(self, bounded: bool | None) -> tuple[float, float]:
-        """(z, minimum degrees of freedom) of the bound, or of the point estimate (0, 0)."""
-        if bounded is None:
-            return self.z, self.min_dof
-        return (CONFIDENCE_Z, MIN_DOF) if bounded else (0.0, 0.0)
+        return (self.z, self.min_dof) if bounded is None else _confidence(bounded)
 
     def expected_extreme(self, duration_s: float, two_sided: bool) -> np.ndarray:
         """Expected largest value (|value| if two-sided) over ``duration_s`` per channel."""
