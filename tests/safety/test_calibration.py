@@ -51,6 +51,35 @@ def test_check_reliability_json():
             lo, hi = b["interval95"]
             assert lo <= b["observed"] <= hi and b["count"] > 0
     assert "conservative" in doc
+    rising = doc["rising"]
+    assert len(rising["cases"]) == 18 and len(rising["persistence"]) == 6
+    assert {p["case"] for p in rising["pooled"]} == {
+        f"{r} {f}"
+        for r in ("broad", "narrow", "two-mode")
+        for f in ("lead", "predicted", "persistence")
+    }
+    assert all(0.0 <= v <= 1.0 for v in rising["declined"].values())
+
+
+def test_a_rising_case_is_quiet_then_shakes_under_its_envelope():
+    from tstbi_ros.safety.calibration import ONSET_S, RisingCase, rising_envelope, rising_paths
+
+    t = np.array([-1.0, 0.0, 2.5, 5.0, 9.0])
+    assert rising_envelope("ramp-2-5", t).tolist() == [0.0, 1.0, 1.5, 2.0, 2.0]
+    assert rising_envelope("step-3", t).tolist() == [0.0, 1.0, 1.0, 3.0, 3.0]
+    assert rising_envelope("saragoni-hart", np.array([4.0]))[0] == pytest.approx(1.0)
+    x, drive = rising_paths(
+        RisingCase("broad", "step-3", "lead", True, 3.0),
+        400,
+        ONSET_S + 8.0,
+        np.random.default_rng(2),
+    )
+    fs = 100
+    quiet = x[: int(ONSET_S * fs)]
+    loud = x[int((ONSET_S + 4) * fs) :]
+    assert quiet.std() == pytest.approx(0.5, rel=0.05)  # the stationary part alone
+    assert loud.std() == pytest.approx(math.sqrt(0.25 + 9.0), rel=0.05)
+    assert drive[: int(ONSET_S * fs)].max() == 0.0
 
 
 @pytest.mark.slow
@@ -63,3 +92,12 @@ def test_calibration_is_conservative_where_the_policy_acts():
     broad = [c for c in doc["cases"] if c["case"].startswith("broad")]
     assert all(c["unknown"] < c["predictions"] for c in broad)
     assert sum(b["count"] for c in broad for b in c["bins"] if b["bin"][0] >= 0.99) > 1000
+    # during an alert, driven by the ground motion: conservative where a station up the line
+    # records the motion ahead, and it speaks there on broad-band responses; persistence alone
+    # (no forecast) would not be
+    rising = doc["rising"]
+    assert rising["conservative"] is True and rising["worst_margin_upper95"] >= 0.0
+    lead = next(p for p in rising["pooled"] if p["case"] == "broad lead")
+    assert sum(b["count"] for b in lead["bins"] if b["bin"][0] >= 0.99) > 1000
+    assert rising["declined"]["broad lead"] < 0.2
+    assert rising["persistence_worst_margin"] < 0.0

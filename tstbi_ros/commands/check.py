@@ -55,6 +55,19 @@ def run(ns: argparse.Namespace, extra: list[str]) -> int:
         "for information, modulated processes without their modulation function: worst "
         f"margin {signed(res['modulation_unknown_worst_margin'])}"
     )
+    ri = res["rising"]
+    print(
+        f"during an alert, driven by the ground motion ({len(ri['cases'])} rising, stepped and "
+        "decaying cases, forecast by a recorded lead or a predicted level): worst margin "
+        f"{signed(ri['worst_margin'])}, against the 95 % upper bound "
+        f"{signed(ri['worst_margin_upper95'])}"
+    )
+    for key, share in ri["declined"].items():
+        print(f"  {key}: {100 * share:.0f} % of predictions declined")
+    print(
+        "  for information, forecast by persistence (the recent level): worst margin "
+        f"{signed(ri['persistence_worst_margin'])}"
+    )
     pt = res["point_estimate"]
     print(
         f"the point estimate (no bound; the safety node runs the {res['node_estimator']} "

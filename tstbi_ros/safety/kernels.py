@@ -113,6 +113,54 @@ def bounded_variance(state, power, power_long, omega, width_hz, averaging_s, z, 
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
+def _passage(upper, lower, two_sided, mu_up, mu_lo, nu0, q, var_path, duration_s):
+    """Reliability of one channel whose variance follows ``var_path`` (equal steps over
+    ``duration_s``; one value: stationary): the probability of starting inside times
+    exp(-integral of Vanmarcke's rate), trapezoidal."""
+    m = var_path.size
+    integral = 0.0
+    r_start = math.inf
+    prev = 0.0
+    for k in range(m):
+        sig = math.sqrt(var_path[k])
+        r_up = (upper - mu_up) / sig
+        nu = vanmarcke_rate(r_up, nu0, q, two_sided)
+        r_min = r_up
+        if two_sided:
+            r_lo = (mu_lo - lower) / sig
+            nu += vanmarcke_rate(r_lo, nu0, q, True)
+            r_min = min(r_up, r_lo)
+        if k == 0:
+            r_start = r_min
+        else:
+            integral += 0.5 * (prev + nu) * duration_s / (m - 1)
+        prev = nu
+    if m == 1:
+        integral = prev * duration_s
+    if r_start <= 0.0:
+        start = 0.0
+    elif two_sided:
+        start = -math.expm1(-0.5 * r_start * r_start)  # envelope below the barrier
+    else:
+        start = 0.5 * math.erfc(-r_start / math.sqrt(2.0))  # below the barrier
+    return start * math.exp(-integral) if math.isfinite(integral) else 0.0
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def bandwidths(power, omega, width_hz, out):
+    """Every channel's statistical bandwidth B_e (:func:`spectral_shape`) into ``out``."""
+    for i in range(out.size):
+        out[i] = spectral_shape(power, omega, width_hz, i)[2]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def bounded_variances(state, power, power_long, omega, width_hz, averaging_s, z, out):
+    """Every channel's :func:`bounded_variance` into ``out``."""
+    for i in range(out.size):
+        out[i] = bounded_variance(state, power, power_long, omega, width_hz, averaging_s, z, i)[0]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def first_passage_reliability(
     upper,
     lower,
@@ -136,6 +184,7 @@ def first_passage_reliability(
     :mod:`tstbi_ros.safety.reliability` for the estimator."""
     total = 1.0
     m = g2_ahead.size
+    path = np.empty(m)
     for i in range(upper.size):
         v, nu0, q, n = bounded_variance(
             state, power, power_long, omega, width_hz, averaging_s, z, i
@@ -151,32 +200,54 @@ def first_passage_reliability(
         shift = z * math.sqrt(v * g2_ahead[0] / n)
         mu_up = max(state[i, 0], state[i, 3], state[i, 6]) + shift
         mu_lo = min(state[i, 0], state[i, 3], state[i, 6]) - shift
-        integral = 0.0
-        r_start = math.inf
-        prev = 0.0
         for k in range(m):
-            sig = math.sqrt(max(v * g2_ahead[k], floor))
-            r_up = (upper[i] - mu_up) / sig
-            nu = vanmarcke_rate(r_up, nu0, q, two_sided)
-            r_min = r_up
-            if two_sided:
-                r_lo = (mu_lo - lower[i]) / sig
-                nu += vanmarcke_rate(r_lo, nu0, q, True)
-                r_min = min(r_up, r_lo)
-            if k == 0:
-                r_start = r_min
-            else:
-                integral += 0.5 * (prev + nu) * duration_s / (m - 1)
-            prev = nu
-        if m == 1:
-            integral = prev * duration_s
-        if r_start <= 0.0:
-            start = 0.0
-        elif two_sided:
-            start = -math.expm1(-0.5 * r_start * r_start)  # envelope below the barrier
-        else:
-            start = 0.5 * math.erfc(-r_start / math.sqrt(2.0))  # below the barrier
-        channels[i] = start * math.exp(-integral) if math.isfinite(integral) else 0.0
+            path[k] = max(v * g2_ahead[k], floor)
+        channels[i] = _passage(
+            upper[i], lower[i], two_sided, mu_up, mu_lo, nu0, q, path, duration_s
+        )
+        total *= channels[i]
+    return total
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def first_passage_reliability_path(
+    upper,
+    lower,
+    two_sided,
+    state,
+    power,
+    power_long,
+    omega,
+    width_hz,
+    averaging_s,
+    z,
+    var_ahead,
+    duration_s,
+    channels,
+):
+    """As :func:`first_passage_reliability`, the variance of each channel given over the
+    duration (``var_ahead`` (channels, m), a forecast: :mod:`tstbi_ros.safety.growth`) instead
+    of the running estimate times a modulation; a channel whose forecast is NaN is unknown.
+    The mean and the spectral shape are the running estimates', the mean moved towards each
+    barrier by z standard errors of the forecast's first variance."""
+    total = 1.0
+    for i in range(upper.size):
+        _, nu0, q, n = bounded_variance(
+            state, power, power_long, omega, width_hz, averaging_s, z, i
+        )
+        path = var_ahead[i]
+        if not np.isfinite(path).all():
+            channels[i] = math.nan
+            total = math.nan
+            continue
+        floor = 1e-24 * (abs(upper[i]) + abs(lower[i]) + 1e-30) ** 2
+        path = np.maximum(path, floor)
+        shift = z * math.sqrt(path[0] / n)
+        mu_up = max(state[i, 0], state[i, 3], state[i, 6]) + shift
+        mu_lo = min(state[i, 0], state[i, 3], state[i, 6]) - shift
+        channels[i] = _passage(
+            upper[i], lower[i], two_sided, mu_up, mu_lo, nu0, q, path, duration_s
+        )
         total *= channels[i]
     return total
 

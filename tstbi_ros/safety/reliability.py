@@ -50,11 +50,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tstbi_ros.safety.growth import Growth, SlowestMode
 from tstbi_ros.safety.kernels import (
-    bounded_variance,
+    bandwidths,
+    bounded_variances,
     expected_extreme,
     first_passage_bank_step,
     first_passage_reliability,
+    first_passage_reliability_path,
     first_passage_step,
 )
 
@@ -110,6 +113,9 @@ class FirstPassage:
         long_tau_s: float = LONG_TAU_S,
         modulation: Modulation | None = None,
         bounded: bool = True,
+        driven: bool = False,
+        pooled: bool = True,
+        mode: SlowestMode | None = None,
     ) -> None:
         self.tau = tau_s
         self.taus = np.array([tau_s, tau_s / 2.0, max(long_tau_s, tau_s)])
@@ -127,6 +133,9 @@ class FirstPassage:
         self._t = math.nan
         self._count = 0
         self._count_long = 0
+        # the ground motion's drive and the forecast of the variance ahead (growth module)
+        self.growth = Growth(n_channels, pooled, mode) if driven else None
+        self.forecast_problem = ""  # why the last forecast reliability was unknown
 
     @property
     def known(self) -> bool:
@@ -145,7 +154,9 @@ class FirstPassage:
             return np.ones(np.shape(t_s))
         return np.asarray(self.modulation(np.asarray(t_s, dtype=float)), dtype=float) ** 2
 
-    def update(self, t_s: float, x: np.ndarray) -> None:
+    def update(self, t_s: float, x: np.ndarray, drive_sq: float = 0.0) -> None:
+        """One sample ``x`` per channel at ``t_s``; ``drive_sq``: the ground motion's squared
+        acceleration at the bridge at this sample (a driven estimator: the growth module)."""
         x = np.ascontiguousarray(x, dtype=float)
         g2 = 1.0 if self.modulation is None else float(self._g2(np.array(t_s)))
         if not math.isfinite(self._t0):
@@ -182,6 +193,8 @@ class FirstPassage:
             a[0],
             a_long,
         )
+        if self.growth is not None:
+            self.growth.step(drive_sq, x, dt, a, self.power, self._bank[1], self._bank[2])
 
     def _averaging_s(self) -> np.ndarray:
         seen = self._t - self._t0
@@ -206,15 +219,18 @@ class FirstPassage:
         if self._bank is None:
             return np.full(self.n, math.nan)
         _, omega, width = self._bank
-        t_a = self._averaging_s()
-        return np.array(
-            [
-                bounded_variance(
-                    self.state, self.power, self.power_long, omega, width, t_a, self.z, i
-                )[0]
-                for i in range(self.n)
-            ]
+        out = np.empty(self.n)
+        bounded_variances(
+            self.state,
+            self.power,
+            self.power_long,
+            omega,
+            width,
+            self._averaging_s(),
+            self.z,
+            out,
         )
+        return out
 
     def reliability(
         self,
@@ -250,6 +266,103 @@ class FirstPassage:
             self._averaging_s(),
             *self._confidence(bounded),
             g2_ahead,
+            float(duration_s),
+            channels,
+        )
+        return float(total), channels
+
+    def _bandwidths(self) -> np.ndarray:
+        """Each channel's statistical bandwidth B_e from the long-window spectrum (as the
+        bound takes it)."""
+        _, omega, width = self._bank
+        out = np.empty(self.n)
+        bandwidths(self.power_long, omega, width, out)
+        return out
+
+    def _dofs(self) -> np.ndarray:
+        """(channels, 3) degrees of freedom 2 B_e T_a of the slow, fast and long estimates."""
+        t_a = self._averaging_s()
+        with np.errstate(invalid="ignore"):  # a constant signal: B_e inf, certain
+            n = 2.0 * self._bandwidths()[:, None] * t_a[None, :]
+        return np.maximum(np.where(np.isnan(n), math.inf, n), 1.0)
+
+    def _variances(self) -> np.ndarray:
+        """(channels, 3) variance of the slow, fast and long estimates, each over its mean
+        squared modulation."""
+        s = self.state
+        cols = [
+            np.maximum(s[:, c + 1] - s[:, c] ** 2, 0.0) / np.maximum(s[:, c + 2], 1e-300)
+            for c in (0, 3, 6)
+        ]
+        return np.column_stack(cols)
+
+    def freeze_baseline(self) -> None:
+        """Keep the long estimate now as the stationary response before the ground motion
+        (a driven estimator; at the start of an alert), until :meth:`clear_baseline`."""
+        if self.growth is None or self._bank is None:
+            return
+        self.growth.freeze_baseline(self.state[:, 6], self._variances()[:, 2], self._dofs()[:, 2])
+
+    def clear_baseline(self) -> None:
+        if self.growth is not None:
+            self.growth.clear_baseline()
+
+    def forecast_reliability(
+        self,
+        upper: np.ndarray,
+        lower: np.ndarray | None,
+        duration_s: float,
+        drive_ahead_sq: np.ndarray,
+        dt_ahead_s: float | None = None,
+    ) -> tuple[float, np.ndarray]:
+        """:meth:`reliability` with the variance ahead forecast from the ground motion's
+        drive (``drive_ahead_sq``: its squared acceleration over ``duration_s`` after now,
+        ``dt_ahead_s`` apart (None: the samples'), for every channel (K,) or per channel
+        (channels, K); see :mod:`tstbi_ros.safety.growth`); NaN, with
+        ``forecast_problem`` saying why, where the forecast cannot say."""
+        if self.growth is None:
+            raise RuntimeError("forecast_reliability needs a driven estimator (driven=True)")
+        nan = (math.nan, np.full(self.n, math.nan))
+        if not self.known or self._bank is None:
+            self.forecast_problem = "too little data yet"
+            return nan
+        if duration_s <= 0:
+            return 1.0, np.ones(self.n)
+        _, omega, width = self._bank
+        b_e = self._bandwidths()
+        t_a = self._averaging_s()
+        path, problem = self.growth.variance_ahead(
+            self._variances()[:, :2],
+            t_a[:2],
+            b_e,
+            self.bounded_variance(),
+            np.asarray(drive_ahead_sq, dtype=float),
+            self.growth.dt if dt_ahead_s is None else dt_ahead_s,
+            self.power,
+            omega,
+            width,
+            AHEAD_POINTS,
+        )
+        if problem:
+            self.forecast_problem = problem
+            return nan
+        few = 2.0 * b_e * t_a[2] < self.min_dof
+        path[few] = math.nan  # as the stationary bound: too few degrees of freedom
+        self.forecast_problem = "too few degrees of freedom yet" if few.any() else ""
+        upper = np.ascontiguousarray(upper, dtype=float)
+        channels = np.empty(self.n)
+        total = first_passage_reliability_path(
+            upper,
+            upper if lower is None else np.ascontiguousarray(lower, dtype=float),
+            lower is not None,
+            self.state,
+            self.power,
+            self.power_long,
+            omega,
+            width,
+            self._averaging_s(),
+            self.z,
+            np.ascontiguousarray(path),
             float(duration_s),
             channels,
         )
