@@ -22,7 +22,7 @@ rosbag2_bagfile_information:
         lifespan:
           sec: 9223372036
           nsec: 854775807
-        liveliness: automatic
+        liveliness: system_default
         liveliness_lease_duration:
           sec: 9223372036
           nsec: 854775807
@@ -44,7 +44,7 @@ rosbag2_bagfile_information:
         lifespan:
           sec: 9223372036
           nsec: 854775807
-        liveliness: automatic
+        liveliness: system_default
         liveliness_lease_duration:
           sec: 9223372036
           nsec: 854775807
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
         lifespan:
           sec: 9223372036
           nsec: 854775807
-        liveliness: automatic
+        liveliness: system_default
         liveliness_lease_duration:
           sec: 9223372036
           nsec: 854775807

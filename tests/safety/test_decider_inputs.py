@@ -24,7 +24,7 @@ def _decider(**kw):
     # up the line at -2 km (its waves 4 s before the bridge's), on the bridge at 100 m
     records = StationRecords([("UP", -2000.0), ("B", 100.0)], FS, wave_delays_s=(0.0, 4.0))
     state = IndexState("wheel_unloading", "1", 0.1, 0.6, 0.17, 0.1, 0.17, 0, 0, 0, 1.0, 0.2, False)
-    monitor = SimpleNamespace(update=lambda sample: [state])
+    monitor = SimpleNamespace(update=lambda sample, drive=None: [state])
     return records, Decider(load_policy(), records, monitor, bridge_end_m=500.0, **kw)  # type: ignore[arg-type]
 
 

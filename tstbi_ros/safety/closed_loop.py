@@ -35,7 +35,7 @@ from tstbi_ros.randomvib.table import InstantAnswer
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.decider import Decider
 from tstbi_ros.safety.ground import StationRecords
-from tstbi_ros.safety.indices import ResponseSample, SafetyMonitor
+from tstbi_ros.safety.indices import ResponseSample, bridge_monitor, support_positions_m
 from tstbi_ros.safety.instant import InstantAdvice
 from tstbi_ros.safety.policy import PolicyConfig
 from tstbi_ros.safety.triggers import (
@@ -71,6 +71,13 @@ class ClosedLoopResult:
     # the order the train was braking to at the end (a STOP or REDUCE_SPEED it still follows)
     train_level: AdvisoryLevel = AdvisoryLevel.CAUTION
     train_target_mps: float = math.nan
+    # the running-safety indices' reliability during an alert: responses, those with every
+    # one known, the model time of the first (NaN: none), and when the first alert's motion
+    # reaches the bridge
+    alert_responses: int = 0
+    reliability_known: int = 0
+    reliability_first_known_s: float = math.nan
+    alert_reached_s: float = math.nan
 
     @property
     def final_speed_mps(self) -> float:
@@ -125,7 +132,7 @@ def run_closed_loop(
         output_every=RESPONSE_EVERY,
     )
     s = modal.structure
-    monitor = SafetyMonitor(limits, s.bridge_end_m, -consist.axle_offsets_m[-1])
+    monitor = bridge_monitor(limits, modal, consist)
     records = StationRecords(stations, fs, wave_delays_s=scenario.wave_delays_s)
     detectors = [StationDetector(1.0 / fs, default_alert_config()) for _ in stations]
     train = TrainControl(braking, start_m, speed_mps)
@@ -139,6 +146,7 @@ def run_closed_loop(
         lookahead_available=lookahead is not None,
         instant=instant,
         bridge_end_m=s.bridge_end_m,
+        support_x_m=support_positions_m(s),
     )
     tail_offset = consist.axle_offsets_m[-1]
     bridge_end = s.bridge_end_m
@@ -175,6 +183,8 @@ def run_closed_loop(
             request = decider.response(
                 sample, o.t_s, status=engine.status, detail=engine.detail
             ).lookahead
+            if decider.alert_reached():
+                _count_reliability(result, decider, o.t_s)
             if request is not None and instant is not None and decider.alerts:
                 answer = instant.answer(sample.speed_mps, decider.instant_pga_mps2()[0])
                 result.instants.append((o.t_s, sample.speed_mps, answer))
@@ -214,6 +224,21 @@ def run_closed_loop(
     result.end_m = train.x
     result.train_level, result.train_target_mps = train.level, train.target
     return result
+
+
+def _count_reliability(result: ClosedLoopResult, decider: Decider, t_s: float) -> None:
+    """One response during an alert: whether every running-safety index's reliability was
+    known (what ``tstbi evaluate policy`` reports of the estimator: how often it speaks);
+    ``alert_reached_s`` the model time the first alert's motion reaches the bridge."""
+    if math.isnan(result.alert_reached_s):
+        arrivals = [a.arrival_model_s for _, a in decider.alerts]
+        result.alert_reached_s = min((a for a in arrivals if math.isfinite(a)), default=t_s)
+    result.alert_responses += 1
+    running = [st for st in decider.states if not st.comfort_only]
+    if running and all(math.isfinite(st.reliability) for st in running):
+        result.reliability_known += 1
+        if math.isnan(result.reliability_first_known_s):
+            result.reliability_first_known_s = t_s
 
 
 def compare_loops(

@@ -19,6 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from tstbi_ros.codes import ResponseStatus
 from tstbi_ros.control.braking import BrakingParams
 from tstbi_ros.groundmotion.pwave import (
@@ -33,7 +35,7 @@ from tstbi_ros.groundmotion.station_input import CONFLICT, Offer
 from tstbi_ros.groundmotion.units import STANDARD_GRAVITY_MPS2
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
 from tstbi_ros.safety.ground import StationRecords
-from tstbi_ros.safety.indices import IndexState, ResponseSample, SafetyMonitor
+from tstbi_ros.safety.indices import BridgeDrive, IndexState, ResponseSample, SafetyMonitor
 from tstbi_ros.safety.instant import InstantAdvice
 from tstbi_ros.safety.policy import CAUTION, PolicyConfig
 from tstbi_ros.safety.triggers import (
@@ -53,6 +55,7 @@ if TYPE_CHECKING:
     from tstbi_ros.randomvib.table import InstantAnswer
 
 TRAIN_PROBLEM_HOLD_S = 2.0  # a TrainState problem is held this long (driver's clock)
+DRIVE_STEP_S = 0.05  # the recorded ground motion ahead, for the reliability: in steps of this
 
 
 @dataclass(frozen=True)
@@ -97,12 +100,15 @@ class Decider:
         lookahead_available: bool = False,
         instant: InstantAdvice | None = None,
         bridge_end_m: float = math.inf,
+        support_x_m: np.ndarray | None = None,
         clock: Callable[[float], float] = float,
         pwave: PWaveConfig | None = None,
     ) -> None:
         self.cfg = cfg
         self.pwave = pwave or default_pwave_config()  # the prediction's model and its bound
         self.bridge_end_m = bridge_end_m
+        self.support_x_m = support_x_m  # where the ground drives the reliability's forecast
+        self._drive_ahead: tuple[int, np.ndarray | None, str] | None = None  # step, drive, why
         self.clock = clock
         self.records = records
         self.monitor = monitor  # None: no limit set (the limit error is said)
@@ -165,7 +171,7 @@ class Decider:
             return ResponseOutcome()
         self._expire_alerts(now)
         try:
-            self.states = self.monitor.update(sample)
+            self.states = self.monitor.update(sample, self._bridge_drive(sample))
         except ValueError as exc:  # sizes changed, irregular sampling: not trusted
             self.response_problem = str(exc)
             self.index_conds = []
@@ -355,6 +361,38 @@ class Decider:
             self.train_braking,
             self.predicted_bound()[0],
         )
+
+    def _bridge_drive(self, sample: ResponseSample) -> BridgeDrive | None:
+        """The ground motion at the bridge for the indices' reliability (None: no supports
+        given, the estimates stay stationary); during an alert (reached on the sample clock)
+        the recorded motion over the rest of the crossing, and the monitor's baseline frozen
+        at its start, released when every alert has ended."""
+        if self.support_x_m is None or self.monitor is None:
+            return None
+        reached = self.alert_reached()
+        if reached and not self.monitor.in_alert:
+            self.monitor.alert_began()
+        elif not self.alerts and self.monitor.in_alert:
+            self.monitor.alert_ended()
+        now_sq = self.records.drive_at(sample.t_s, self.support_x_m)
+        if not reached:
+            return BridgeDrive(now_sq)
+        step = math.floor(sample.t_s / DRIVE_STEP_S)  # read once per step of model time
+        cached = self._drive_ahead
+        if cached is None or cached[0] != step:
+            left = self.monitor.remaining_s(sample.chainage_m, sample.speed_mps)
+            ahead, reach = self.records.drive_ahead(
+                sample.t_s, left, self.support_x_m, DRIVE_STEP_S
+            )
+            why = ""
+            if ahead is None:
+                why = (
+                    f"the ground motion recorded ahead reaches {reach:.2f} s of the {left:.2f} "
+                    "s left of the crossing (a station up the line gives that lead; beyond it "
+                    "no forecast is calibrated)"
+                )
+            cached = self._drive_ahead = (step, ahead, why)
+        return BridgeDrive(now_sq, True, cached[1], DRIVE_STEP_S, cached[2])
 
     def answer_wait_s(self, now: float) -> float:
         """How long (driver's clock) the earliest active alert has waited for an answer of a

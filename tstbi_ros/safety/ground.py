@@ -57,6 +57,8 @@ class StationRecords:
         self._lat_end: list[list[int]] = [[] for _ in stations]
         self._lat_cum: list[list[float]] = [[] for _ in stations]
         self._lat_gone = [0.0] * len(stations)
+        self._joined: list[np.ndarray | None] = [None] * len(stations)  # samples(i), cached
+        self._nearest_cache: dict[bytes, list[tuple[int, int]]] = {}
 
     @property
     def _next(self) -> list[int]:
@@ -137,6 +139,7 @@ class StationRecords:
         return {q.station_id: q.conflict for q in self._inputs if q.in_conflict()}
 
     def _append(self, i: int, first_index: int, block: np.ndarray) -> None:
+        self._joined[i] = None
         if not self._xyz[i]:
             self._base[i] = first_index
         self._xyz[i].append(block)
@@ -179,7 +182,77 @@ class StationRecords:
         return peak
 
     def samples(self, i: int) -> np.ndarray:
-        return np.concatenate(self._xyz[i]) if self._xyz[i] else np.zeros((0, 3))
+        """Station ``i``'s kept samples (x, y, z), from sample index ``_base[i]`` on."""
+        if self._joined[i] is None:
+            self._joined[i] = np.concatenate(self._xyz[i]) if self._xyz[i] else np.zeros((0, 3))
+        return self._joined[i]
+
+    def _sample(self, i: int, k: int) -> np.ndarray | None:
+        """Station ``i``'s sample ``k`` (x, y, z), None where not kept."""
+        ends = self._lat_end[i]
+        j = bisect.bisect_right(ends, k)
+        if j >= len(ends):
+            return None
+        block = self._xyz[i][j]
+        row = k - (ends[j] - block.shape[0])
+        return block[row] if row >= 0 else None
+
+    def drive_at(self, t_s: float, support_x_m: np.ndarray) -> float:
+        """The ground's squared acceleration at the bridge at record time ``t_s``: lateral^2
+        + vertical^2 at each support from its nearest station, averaged over the supports
+        (what drives the reliability's forecast: :mod:`tstbi_ros.safety.growth`); missing
+        samples count as zero (the model's gap rule)."""
+        k = round(t_s * self.fs)
+        total = 0.0
+        for i, count in self._nearest(support_x_m):
+            row = self._sample(i, k)
+            if row is not None and math.isfinite(row[1]) and math.isfinite(row[2]):
+                total += count * float(row[1] * row[1] + row[2] * row[2])
+        return total / max(support_x_m.size, 1)
+
+    def _nearest(self, support_x_m: np.ndarray) -> list[tuple[int, int]]:
+        """(station, how many supports it is nearest to) for the supports (cached)."""
+        key = np.asarray(support_x_m, dtype=float).tobytes()
+        found = self._nearest_cache.get(key)
+        if found is None:
+            nearest = [int(np.argmin(np.abs(self.chainages - x))) for x in support_x_m]
+            found = self._nearest_cache[key] = [
+                (i, nearest.count(i)) for i in sorted(set(nearest))
+            ]
+        return found
+
+    def drive_ahead(
+        self, t_s: float, duration_s: float, support_x_m: np.ndarray, step_s: float
+    ) -> tuple[np.ndarray | None, float]:
+        """(the ground's squared acceleration at the bridge, as :meth:`drive_at`, averaged
+        over steps of ``step_s`` from just after ``t_s`` over ``duration_s``; how far ahead of
+        ``t_s`` the recorded motion reaches, s, at most ``duration_s``): the recorded samples
+        only - the stations' own, or an earlier station's shifted by the wave passage - never
+        the persistence forecast; None where they do not cover the duration."""
+        k0 = round(t_s * self.fs) + 1
+        n = max(1, math.ceil(duration_s * self.fs))
+        idx = np.arange(k0, k0 + n)
+        total = np.zeros(n)
+        reach = math.inf
+        for i, count in self._nearest(support_x_m):
+            series = np.zeros((n, 2))
+            known = (idx >= self._base[i]) & (idx < self._next[i])
+            a = self.samples(i)
+            series[known] = np.nan_to_num(a[idx[known] - self._base[i], 1:3], nan=0.0)
+            recorded = (
+                known | self._from_earlier_station(i, idx, series) | self._before_origin(i, idx)
+            )
+            reach = min(reach, (int(np.argmin(recorded)) if not recorded.all() else n) / self.fs)
+            total += count * (series[:, 0] ** 2 + series[:, 1] ** 2)
+        reach = reach if math.isfinite(reach) else 0.0
+        if reach < duration_s - 1.0 / self.fs:
+            return None, reach
+        per = max(1, round(step_s * self.fs))
+        m = math.ceil(n / per)
+        padded = np.zeros(m * per)
+        padded[:n] = total / max(support_x_m.size, 1)
+        counts = np.minimum(per, n - per * np.arange(m))
+        return padded.reshape(m, per).sum(axis=1) / counts, reach
 
     def newest_time_s(self) -> float:
         """Record time of the newest sample every station has delivered (NaN: none yet)."""
@@ -248,6 +321,18 @@ class StationRecords:
                 per_station[i] = series
             out[:, 2 * s : 2 * s + 2] = per_station[i]
         return out
+
+    def _before_origin(self, i: int, idx: np.ndarray) -> np.ndarray:
+        """The samples of station ``i`` whose motion the station the waves reach first
+        recorded before the streams' origin (its sample 0, kept): the streams start together,
+        so the waves had reached no station yet - no motion (wave passage known only)."""
+        if self.delays is None:
+            return np.zeros(idx.size, bool)
+        j = int(np.argmin(self.delays))
+        if j == i or not self._xyz[j] or self._base[j] != 0:
+            return np.zeros(idx.size, bool)
+        shift = round((self.delays[i] - self.delays[j]) * self.fs)
+        return (idx >= self._next[i]) & (idx - shift < 0)
 
     def _from_earlier_station(self, i: int, idx: np.ndarray, series: np.ndarray) -> np.ndarray:
         """Overwrite the samples of station ``i`` beyond its newest with the motion recorded

@@ -14,7 +14,14 @@ Per response (signed signals; the limit applies to |x| for two-sided indices):
 - wheelset lateral force H per wheelset (Zeng et al. 2015 Table 6), limit from its static load;
   ``filtered_sliding_mean``: the model's H_2m;
 - car-body lateral and vertical accelerations per car (comfort), low-passed here.
-The reliability estimates run on the signed values at the response times.
+The reliability estimates run on the signed values at the response times. Given the train's
+axles and the bridge's slowest mode, they are driven by the ground motion at the bridge
+(:mod:`tstbi_ros.safety.growth`): each channel by the squared ground acceleration while its
+wheelset (car: its middle) is on the bridge, zero off it. During an alert the reliability is
+the forecast's, from the ground motion recorded ahead over the rest of the crossing (at the
+bridge's stations or up the line, shifted by the wave passage: :class:`BridgeDrive`), and
+unknown where the recorded motion does not reach that far; without an alert, the stationary
+estimate's (reported, not acted on).
 Wheel i = 2 wheelset + side; wheelset w belongs to car w // (wheelsets per car).
 """
 
@@ -29,6 +36,7 @@ from tstbi_ros.codes import Side
 from tstbi_ros.criteria.limits import MODEL_RULES, LimitSet
 from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.safety.evaluation import Evaluator
+from tstbi_ros.safety.growth import SlowestMode
 from tstbi_ros.safety.reliability import FirstPassage
 
 # The safety node's reliability: the calibrated bound (``tstbi check reliability``: conservative
@@ -151,6 +159,50 @@ class ResponseSample:
 
 
 @dataclass(frozen=True)
+class BridgeDrive:
+    """The ground motion at the bridge as the reliability takes it at one response:
+    ``now_sq`` the squared acceleration (lateral^2 + vertical^2, averaged over the supports)
+    at the response's time; during an alert (``alert``), ``ahead_sq`` the same recorded over
+    the rest of the crossing in steps of ``step_s`` (None: the recorded motion does not
+    reach that far, ``why`` says how far)."""
+
+    now_sq: float
+    alert: bool = False
+    ahead_sq: np.ndarray | None = None
+    step_s: float = 0.05
+    why: str = ""
+
+
+def slowest_seismic_mode(modal, share: float = 0.01) -> SlowestMode:
+    """The bridge's slowest mode the ground drives: the lowest whose participation in the
+    support motion (|Phi^T M T| over the supports) is at least ``share`` of the largest
+    mode's, with the structure's modal damping ratio."""
+    weight = np.linalg.norm(np.asarray(modal.participation), axis=1)
+    driven = np.flatnonzero(weight >= share * float(np.max(weight)))
+    omega = np.asarray(modal.omega, dtype=float)
+    lowest = float(np.min(omega[driven]))
+    return SlowestMode(lowest / (2 * math.pi), float(modal.zeta))
+
+
+def bridge_monitor(limits: LimitSet, modal, consist) -> SafetyMonitor:
+    """The monitor of ``consist`` crossing ``modal``'s bridge, its estimates driven by the
+    ground motion there (the safety node's and the closed loop's)."""
+    s = modal.structure
+    return SafetyMonitor(
+        limits,
+        s.bridge_end_m,
+        -consist.axle_offsets_m[-1],
+        axle_offsets_m=consist.axle_offsets_m,
+        mode=slowest_seismic_mode(modal),
+    )
+
+
+def support_positions_m(structure) -> np.ndarray:
+    """The chainages of the bridge's supports (abutments and piers)."""
+    return np.arange(structure.n_supports) * structure.span_length_m
+
+
+@dataclass(frozen=True)
 class IndexState:
     """One index at one sample: its worst channel now, its peak over the crossing, the
     expected extreme and the reliability over the rest of the crossing."""
@@ -169,6 +221,7 @@ class IndexState:
     predicted_ratio: float  # expected extreme over the rest of the crossing / limit; NaN unknown
     comfort_only: bool
     climbing: bool = False  # the worst channel now is a wheel climbing (counted at its limit)
+    reliability_why: str = ""  # why the reliability is unknown, where it is
 
 
 class SafetyMonitor:
@@ -177,7 +230,11 @@ class SafetyMonitor:
     ``crossing_end_m``: chainage the tail must pass for the crossing to end; the remaining
     time is (crossing_end_m + train_length_m - chainage) / max(speed, 1 m/s). ``tau_s``: time
     constant of the running estimates: 1 s follows the strong-motion phase of a record (at
-    2 s the bursts are averaged out with the quiet parts and the reliability is optimistic)."""
+    2 s the bursts are averaged out with the quiet parts and the reliability is optimistic).
+    ``axle_offsets_m`` (per wheelset, from the front, <= 0) and ``mode`` (the bridge's
+    slowest mode the ground drives): the estimates are driven by the ground motion
+    (:class:`BridgeDrive` at each :meth:`update`) on the bridge from ``bridge_start_m`` to
+    ``crossing_end_m``; without them, stationary."""
 
     def __init__(
         self,
@@ -186,11 +243,21 @@ class SafetyMonitor:
         train_length_m: float,
         tau_s: float = 1.0,
         min_time_s: float = 0.5,
+        *,
+        axle_offsets_m: np.ndarray | None = None,
+        mode: SlowestMode | None = None,
+        bridge_start_m: float = 0.0,
     ) -> None:
         self.limits = limits
         self.crossing_end_m = crossing_end_m
+        self.bridge_start_m = bridge_start_m
         self.train_length_m = train_length_m
         self.tau_s, self.min_time_s = tau_s, min_time_s
+        self.axle_offsets_m = None if axle_offsets_m is None else np.asarray(axle_offsets_m)
+        self.mode = mode
+        self._offsets: dict[str, np.ndarray] = {}  # per index: each channel's offset
+        self._in_alert = False
+        self._forecast_held: dict[str, tuple[np.ndarray, float, str]] = {}
         self._shape: tuple[int, int] | None = None
         self._eval: dict[str, Evaluator] = {}
         self._fp: dict[str, FirstPassage] = {}
@@ -254,11 +321,80 @@ class SafetyMonitor:
             if ix.rule not in MODEL_RULES:
                 self._eval[ix.name] = Evaluator(ix, chans)
             self._fp[ix.name] = FirstPassage(
-                chans, self.tau_s, self.min_time_s, bounded=BOUNDED_RELIABILITY
+                chans,
+                self.tau_s,
+                self.min_time_s,
+                bounded=BOUNDED_RELIABILITY,
+                driven=self.axle_offsets_m is not None,
+                mode=self.mode,
             )
+            if self.axle_offsets_m is not None:
+                self._offsets[ix.name] = self._channel_offsets(ix.name, chans, n_cars)
             base = ws_static if ix.name == "wheelset_lateral_force" else np.ones(chans)
             self._limit[ix.name] = ix.limits_for(base)
             self._peak[ix.name] = (0.0, 0.0, 0)
+
+    def _channel_offsets(self, name: str, chans: int, n_cars: int) -> np.ndarray:
+        """Each channel's offset from the front (m): its wheelset's, a car's middle."""
+        ws = np.asarray(self.axle_offsets_m, dtype=float)
+        if name.startswith("carbody"):
+            return ws.reshape(n_cars, -1).mean(axis=1)
+        if name == "wheelset_lateral_force":
+            return ws[:chans]
+        return np.repeat(ws, 2)[:chans]
+
+    def _on_bridge(self, name: str, front_m: np.ndarray) -> np.ndarray:
+        """(len(front_m), channels) 1 where the channel is on the bridge, else 0."""
+        x = np.asarray(front_m, dtype=float)[:, None] + self._offsets[name][None, :]
+        return ((x >= self.bridge_start_m) & (x <= self.crossing_end_m)).astype(float)
+
+    @property
+    def in_alert(self) -> bool:
+        return self._in_alert
+
+    def alert_began(self) -> None:
+        """An alert: each driven estimate keeps its long estimate now as the response before
+        the ground motion (the forecast's baseline) until :meth:`alert_ended`."""
+        self._in_alert = True
+        for fp in self._fp.values():
+            fp.freeze_baseline()
+
+    def alert_ended(self) -> None:
+        self._in_alert = False
+        for fp in self._fp.values():
+            fp.clear_baseline()
+
+    def _reliability(
+        self,
+        name: str,
+        fp: FirstPassage,
+        s: ResponseSample,
+        lim,
+        two: bool,
+        remaining: float,
+        drive: BridgeDrive | None,
+    ) -> tuple[float, str]:
+        """(reliability over the rest of the crossing, why unknown): the forecast's during
+        an alert when the estimates are driven, else the stationary estimate's."""
+        lower = -lim if two else None
+        if fp.growth is None or drive is None or not drive.alert:
+            return fp.reliability(lim, lower, remaining)[0], ""
+        if remaining <= 0:
+            return 1.0, ""
+        if drive.ahead_sq is None:
+            return math.nan, drive.why or "the ground motion ahead is not recorded"
+        held = self._forecast_held.get(name)
+        if held is not None and held[0] is drive.ahead_sq:
+            return held[1], held[2]  # the same step of the drive: as computed at its start
+        k = drive.ahead_sq.size
+        front = s.chainage_m + s.speed_mps * drive.step_s * np.arange(1, k + 1)
+        on = self._on_bridge(name, front).T  # (channels, K)
+        rel, _ = fp.forecast_reliability(
+            lim, lower, remaining, drive.ahead_sq[None, :] * on, drive.step_s
+        )
+        why = fp.forecast_problem if not math.isfinite(rel) else ""
+        self._forecast_held[name] = (drive.ahead_sq, rel, why)
+        return rel, why
 
     def _location(self, name: str, channel: int) -> tuple[int, int, int]:
         if self._shape is None:
@@ -309,8 +445,9 @@ class SafetyMonitor:
             if ix.name in names
         }
 
-    def update(self, s: ResponseSample) -> list[IndexState]:
-        """Evaluate one (trusted: see :meth:`ResponseSample.problem`) sample."""
+    def update(self, s: ResponseSample, drive: BridgeDrive | None = None) -> list[IndexState]:
+        """Evaluate one (trusted: see :meth:`ResponseSample.problem`) sample; ``drive``: the
+        ground motion at the bridge (a driven monitor; None: no drive)."""
         self._accept(s)
         remaining = self.remaining_s(s.chainage_m, s.speed_mps)
         out = []
@@ -320,14 +457,18 @@ class SafetyMonitor:
             lim = self._limit[name]
             ev, mag, climbing = self._magnitude(ix, s)
             fp = self._fp[name]
-            fp.update(s.t_s, ev)
+            if fp.growth is not None:
+                now_sq = 0.0 if drive is None else drive.now_sq
+                fp.update(s.t_s, ev, now_sq * self._on_bridge(name, [s.chainage_m])[0])
+            else:
+                fp.update(s.t_s, ev)
             ratios = mag / lim
             c = int(np.argmax(ratios))
             pv, pr, pc = self._peak[name]
             if ratios[c] > pr:
                 pv, pr, pc = float(mag[c]), float(ratios[c]), c
                 self._peak[name] = (pv, pr, pc)
-            rel, _ = fp.reliability(lim, -lim if two else None, remaining)
+            rel, why = self._reliability(name, fp, s, lim, two, remaining, drive)
             if remaining > 0:
                 predicted = float(np.max(fp.expected_extreme(remaining, two) / lim))
             else:
@@ -349,6 +490,7 @@ class SafetyMonitor:
                     predicted,
                     ix.comfort_only,
                     bool(climbing[c]) and mag[c] == lim[c],
+                    why,
                 )
             )
         return out

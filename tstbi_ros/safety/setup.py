@@ -16,7 +16,7 @@ from tstbi_ros.datafiles import DataFileError
 from tstbi_ros.groundmotion.blocktime import BlockClock
 from tstbi_ros.safety.decider import Decider
 from tstbi_ros.safety.ground import StationRecords
-from tstbi_ros.safety.indices import SafetyMonitor
+from tstbi_ros.safety.indices import SafetyMonitor, bridge_monitor, support_positions_m
 from tstbi_ros.safety.instant import load_instant_advice
 from tstbi_ros.safety.lookahead import LookaheadSetup
 from tstbi_ros.safety.policy import PolicyConfig, load_policy
@@ -64,7 +64,7 @@ def build_safety_core(p: Mapping[str, Any], clock: Callable[[float], float]) -> 
     consist = build_consist(p["cars"] or None)
     modal = default_modal(None, None, p["approach_length_m"] or None)
     bridge_end_m = modal.structure.bridge_end_m
-    monitor = SafetyMonitor(limits, bridge_end_m, -consist.axle_offsets_m[-1]) if limits else None
+    monitor = bridge_monitor(limits, modal, consist) if limits else None
     lookahead = None
     if limits and cfg.lookahead.enabled and p["lookahead_mode"] != "none":
         lookahead = LookaheadSetup(
@@ -96,6 +96,7 @@ def build_safety_core(p: Mapping[str, Any], clock: Callable[[float], float]) -> 
         lookahead_available=lookahead is not None,
         instant=instant,
         bridge_end_m=bridge_end_m,
+        support_x_m=support_positions_m(modal.structure),
         clock=clock,
     )
     return SafetyCore(

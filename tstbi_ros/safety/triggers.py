@@ -277,8 +277,9 @@ def index_conditions(
     their predicted extremes act always. Before the running estimates have ``min_time_s`` of
     data the index is waiting. The first-passage reliability (Zeng et al. 2015's dynamic
     reliability of the crossing under an earthquake) acts during an alert only: below its
-    target REDUCE_SPEED, below its caution level CAUTION; unknown (its long estimate has too
-    few degrees of freedom) ``reliability_unknown_during_alert``, with the look-ahead's
+    target REDUCE_SPEED, below its caution level CAUTION; unknown (too few degrees of
+    freedom, or the ground motion ahead not recorded over the rest of the crossing: each
+    index's reason said) ``reliability_unknown_during_alert``, with the look-ahead's
     target when that level is REDUCE_SPEED - an unknown reliability never reads as reliable.
     Without an alert it is reported, not acted on: from the track irregularity alone the
     calibrated bound reads below the target on trains the evaluated indices keep within
@@ -294,7 +295,7 @@ def index_conditions(
         if not math.isfinite(s.predicted_ratio):
             out.append(_fixed(cfg.fail_safe.waiting, "waiting", f"{s.name}: not yet estimated"))
         elif not math.isfinite(s.reliability) and alert_active:
-            unknown.append(s.name)
+            unknown.append((s.name, s.reliability_why))
         rel = s.reliability if alert_active and math.isfinite(s.reliability) else None
         pred = s.predicted_ratio if math.isfinite(s.predicted_ratio) else 0.0
 
@@ -318,11 +319,19 @@ def index_conditions(
                 unknown_level,
                 unknown_level,
                 "reliability_unknown",
-                f"reliability unknown during an alert (too little data yet): {', '.join(unknown)}",
+                f"reliability unknown during an alert: {_grouped(unknown)}",
                 target_speed_mps if unknown_level == REDUCE_SPEED else math.nan,
             )
         )
     return out
+
+
+def _grouped(unknown: list[tuple[str, str]]) -> str:
+    """'a, b (why); c' - the indices with the same reason said once."""
+    order: dict[str, list[str]] = {}
+    for name, why in unknown:
+        order.setdefault(why, []).append(name)
+    return "; ".join(", ".join(n) + (f" ({w})" if w else "") for w, n in order.items())
 
 
 def alert_conditions(alerts: list[AlertSeen], cfg: PolicyConfig) -> list[Condition]:
