@@ -39,6 +39,11 @@ class Outcome:
     lost_time_s: float
     end_s: float  # model time the run ended
     wall_s: float = 0.0  # its compute time here
+    # during an alert: the share of responses with every running-safety reliability known
+    # (NaN: no alert reached), and how long after the alert's motion reached the bridge the
+    # first was (NaN: never; negative: before)
+    reliability_known_share: float = math.nan
+    reliability_known_after_s: float = math.nan
 
     def row(self) -> dict:
         return {
@@ -53,7 +58,13 @@ class Outcome:
             "end_s": self.end_s,
             "wall_s": self.wall_s,
             "peak_ratios": self.peak_ratios,
+            "reliability_known_share": _num(self.reliability_known_share),
+            "reliability_known_after_s": _num(self.reliability_known_after_s),
         }
+
+
+def _num(v: float) -> float | None:
+    return v if math.isfinite(v) else None
 
 
 def lost_time_s(
@@ -113,4 +124,10 @@ def outcome(
         leave_speed_kmh=result.final_speed_mps * 3.6 if result.crossed else None,
         lost_time_s=lost,
         end_s=float(result.t_s[-1]) if result.t_s.size else 0.0,
+        reliability_known_share=(
+            result.reliability_known / result.alert_responses
+            if result.alert_responses
+            else math.nan
+        ),
+        reliability_known_after_s=result.reliability_first_known_s - result.alert_reached_s,
     )

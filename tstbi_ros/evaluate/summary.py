@@ -78,7 +78,35 @@ def summarize(rows: list[dict]) -> dict[str, Any]:
             "model_unsafe": [_label(r) for r in missed],
         },
     }
-    return {"overall": overall, "by_warning_s": by_warning, "goals": goals}
+    return {
+        "overall": overall,
+        "by_warning_s": by_warning,
+        "goals": goals,
+        "model_reliability": reliability_spoken(rows),
+    }
+
+
+def reliability_spoken(rows: list[dict]) -> dict[str, Any]:
+    """How often the model policy's reliability was known during an alert, per warning
+    time: the mean share of alert-time responses with every running-safety index's
+    reliability known, and in how many scenarios it was known within 2 s of the alert's
+    motion reaching the bridge."""
+    out: dict[str, Any] = {}
+    for w in sorted({r["scenario"]["warning_s"] for r in rows}):
+        model = [r["policies"]["model"] for r in rows if r["scenario"]["warning_s"] == w]
+        shares = [
+            m["reliability_known_share"]
+            for m in model
+            if m.get("reliability_known_share") is not None
+        ]
+        after = [m.get("reliability_known_after_s") for m in model]
+        out[f"{w:g}"] = {
+            "scenarios": len(model),
+            "with_an_alert": len(shares),
+            "known_share_mean": sum(shares) / len(shares) if shares else None,
+            "known_within_2_s": sum(1 for a in after if a is not None and a <= 2.0),
+        }
+    return out
 
 
 def _label(r: dict) -> str:
@@ -108,6 +136,14 @@ def format_table(summary: dict[str, Any]) -> str:
     block("all scenarios", summary["overall"])
     for w, table in summary["by_warning_s"].items():
         block(f"warning time {w} s", table)
+    lines.append("the model's reliability during an alert (every running-safety index known):")
+    for w, r in summary.get("model_reliability", {}).items():
+        share = r["known_share_mean"]
+        lines.append(
+            f"  warning {w} s: {'-' if share is None else f'{100 * share:.0f} %'} of the "
+            f"responses during an alert, known within 2 s of its motion reaching the bridge in "
+            f"{r['known_within_2_s']} of {r['with_an_alert']} scenarios with an alert"
+        )
     lines.append("goals:")
     for name, g in summary["goals"].items():
         figures = ", ".join(f"{k} {v}" for k, v in g.items() if k != "met")
