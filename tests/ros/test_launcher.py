@@ -276,3 +276,21 @@ def test_recorders_are_stopped_after_the_nodes_they_record():
         events.index(("exit", "sim")), events.index(("exit", "gm"))
     )
     assert all(c.process.poll() == 0 for c in launcher.children)
+
+
+def test_a_node_whose_dds_teardown_hangs_exits_with_its_runs_code():
+    """Fast DDS's participant deletion can spin for ever (eProsima/Fast-DDS issue 6513): the
+    teardown watchdog ends the process with the run's exit code and says why."""
+    import subprocess
+    import sys
+
+    code = (
+        "import time, tstbi_ros.ros.nodes as n\n"
+        "n.TEARDOWN_LIMIT_S = 0.3\n"
+        "n._teardown_watchdog('player', [3])\n"
+        "time.sleep(30)\n"  # the hung teardown
+    )
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3 and time.monotonic() - t0 < 20
+    assert "the DDS teardown has not ended after 0.3 s" in r.stderr

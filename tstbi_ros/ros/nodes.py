@@ -189,6 +189,31 @@ def _spin_profiled(node, executor, kind: str) -> int:
         profile.dump_stats(str(Path(folder) / f"{kind}-{os.getpid()}.prof"))
 
 
+TEARDOWN_LIMIT_S = 10.0
+
+
+def _teardown_watchdog(kind: str, outcome: list[int]):
+    """A timer that ends the process with the run's exit code if tearing the node down takes
+    over ``TEARDOWN_LIMIT_S``: Fast DDS's participant deletion can spin for ever waiting for
+    a discovery callback (``DomainParticipantImpl::set_listener``, eProsima/Fast-DDS issue
+    6513; seen here once in a player that had played its bag), and a finished run must not
+    hang its caller. Everything the node writes is closed before the participant goes."""
+
+    def cut() -> None:
+        print(
+            f"[WARN] [{kind}]: the DDS teardown has not ended after {TEARDOWN_LIMIT_S:g} s "
+            f"(Fast DDS participant deletion): exiting with the run's code {outcome[0]}",
+            file=sys.stderr,
+            flush=True,
+        )
+        os._exit(outcome[0])
+
+    timer = threading.Timer(TEARDOWN_LIMIT_S, cut)
+    timer.daemon = True
+    timer.start()
+    return timer
+
+
 def run_node(kind: str, argv: list[str]) -> int:
     """Run one node of ``kind`` with ROS arguments ``argv`` (``--ros-args -p k:=v ...``)."""
     ensure_localhost_discovery()
@@ -222,6 +247,7 @@ def run_node(kind: str, argv: list[str]) -> int:
     install_stop_handlers()
     node = None
     executor = SingleThreadedExecutor()
+    outcome = [EXIT_FAILED]  # the run's exit code, once it has one
     try:
         try:
             node = cls()
@@ -230,13 +256,17 @@ def run_node(kind: str, argv: list[str]) -> int:
                 node.get_logger().info(got)
         except ParameterError as exc:
             _log_error(str(exc))
+            outcome[0] = EXIT_USAGE
             return EXIT_USAGE
         except Exception as exc:
             # bad input found at start-up: a bag, a file, a type
             _log_error(f"node {kind}: {exc}")
+            outcome[0] = EXIT_USAGE
             return EXIT_USAGE
-        return _spin_profiled(node, executor, kind)
+        outcome[0] = _spin_profiled(node, executor, kind)
+        return outcome[0]
     finally:
+        watchdog = _teardown_watchdog(kind, outcome)
         executor.shutdown(timeout_sec=1.0)  # no callback may run while the node is destroyed
         if node is not None:
             # a stop request must end within a second; a finished run waits longer for acks
@@ -250,3 +280,4 @@ def run_node(kind: str, argv: list[str]) -> int:
                 )
             node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
