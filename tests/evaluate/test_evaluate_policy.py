@@ -49,5 +49,14 @@ def test_the_quick_matrix_and_its_headline(tmp_path):
     assert set(by_w) == {"0", "5"}
     assert summary["overall"]["model"]["avoidably_unsafe"] == 0, summary["overall"]
     assert summary["goals"]["model_never_avoidably_unsafe"]["met"]
+    # how often the model's reliability spoke during an alert: with a station 5 s up the
+    # line it does (the recorded motion ahead reaches the end of the crossing), without
+    # warning time almost never
+    spoken = summary["model_reliability"]
+    assert spoken["5"]["with_an_alert"] == 4 and spoken["5"]["known_share_mean"] > 0.1
+    assert spoken["0"]["known_share_mean"] < spoken["5"]["known_share_mean"]
+    for row in rows:
+        share = row["policies"]["model"]["reliability_known_share"]
+        assert share is None or 0.0 <= share <= 1.0
     page = (out / "report.html").read_text()
     assert "Decision quality" in page and page.count("data:image/png;base64,") == 4

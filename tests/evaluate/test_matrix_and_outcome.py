@@ -156,6 +156,26 @@ def test_the_table_counts_as_defined():
     assert "warning time 10 s" in text and "MISSED model lost time within 25 percent" in text
 
 
+def test_the_models_reliability_during_an_alert_is_counted_per_warning_time():
+    rows = [
+        _row(0.0, True, (True, True, 480.0), (True, False, 0.0), (True, False, 0.0))
+        for _ in range(3)
+    ]
+    known = ((0.5, 1.0), (0.1, 3.0), (None, None))  # the last: no alert reached
+    for row, (share, after) in zip(rows, known, strict=True):
+        row["policies"]["model"].update(
+            reliability_known_share=share, reliability_known_after_s=after
+        )
+    spoken = summarize(rows)["model_reliability"]["0"]
+    assert spoken == {
+        "scenarios": 3,
+        "with_an_alert": 2,
+        "known_share_mean": pytest.approx(0.3),
+        "known_within_2_s": 1,
+    }
+    assert "30 % of the responses during an alert" in format_table(summarize(rows))
+
+
 def test_a_cell_puts_its_warning_station_up_the_line():
     from tstbi_ros.evaluate.policies import alert_times, quiet_after_s, scenario_doc
     from tstbi_ros.groundmotion.scenario import build_scenario
