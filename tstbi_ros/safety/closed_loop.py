@@ -102,6 +102,7 @@ def run_closed_loop(
     order: FixedOrder | None = None,
     follow_advice: bool = True,
     still_after_s: float = math.inf,
+    on_response=None,
 ) -> ClosedLoopResult:
     """One crossing under ``scenario`` (its first sample at model time 0) from ``start_m``
     at ``speed_mps``; ``braking.open_loop`` keeps the speed. ``lookahead``: a
@@ -112,7 +113,9 @@ def run_closed_loop(
     what-ifs answer at once, so its target never stands in an advisory). ``order``: a fixed
     order taken up at its time (``brake_from_s`` is one: STOP); ``follow_advice`` False: the
     advisories are decided and recorded, never acted on. ``still_after_s``: the run ends once
-    the train stands still after this model time (the shaking over: nothing more happens)."""
+    the train stands still after this model time (the shaking over: nothing more happens).
+    ``on_response(t_s, decider)``: called after each response is decided (a calibration
+    reads the indices' states there)."""
     from tstbi_ros.model.engine import StreamingEngine
 
     braking = braking or default_braking()
@@ -185,6 +188,8 @@ def run_closed_loop(
             ).lookahead
             if decider.alert_reached():
                 _count_reliability(result, decider, o.t_s)
+            if on_response is not None:
+                on_response(o.t_s, decider)
             if request is not None and instant is not None and decider.alerts:
                 answer = instant.answer(sample.speed_mps, decider.instant_pga_mps2()[0])
                 result.instants.append((o.t_s, sample.speed_mps, answer))
