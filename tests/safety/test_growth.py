@@ -8,6 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.growth import (
     ENVELOPE_TAU_S,
     MAX_EXTRAPOLATION,
@@ -15,7 +16,6 @@ from tstbi_ros.safety.growth import (
     SlowestMode,
     energy_ahead,
 )
-from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.reliability import FirstPassage
 
 

@@ -456,7 +456,8 @@ def rising_calibration(n_paths: int = 500, quick: bool = False) -> dict:
     predictions (one failure in a bin of two or three reads as 'beyond the interval' for a
     well calibrated estimate one time in ten); ``declined`` per response and forecast the
     share of predictions it could not say."""
-    rows, info = [], []
+    rows: list[dict] = []
+    info: list[dict] = []
     pooled: dict[str, list[tuple[float, bool]]] = {}
     for i, case in enumerate(rising_cases(quick)):
         pairs = run_rising(case, n_paths, seed=1000 + i)

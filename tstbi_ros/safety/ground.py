@@ -183,9 +183,11 @@ class StationRecords:
 
     def samples(self, i: int) -> np.ndarray:
         """Station ``i``'s kept samples (x, y, z), from sample index ``_base[i]`` on."""
-        if self._joined[i] is None:
-            self._joined[i] = np.concatenate(self._xyz[i]) if self._xyz[i] else np.zeros((0, 3))
-        return self._joined[i]
+        joined = self._joined[i]
+        if joined is None:
+            joined = np.concatenate(self._xyz[i]) if self._xyz[i] else np.zeros((0, 3))
+            self._joined[i] = joined
+        return joined
 
     def _sample(self, i: int, k: int) -> np.ndarray | None:
         """Station ``i``'s sample ``k`` (x, y, z), None where not kept."""

@@ -343,7 +343,7 @@ class SafetyMonitor:
             return ws[:chans]
         return np.repeat(ws, 2)[:chans]
 
-    def _on_bridge(self, name: str, front_m: np.ndarray) -> np.ndarray:
+    def _on_bridge(self, name: str, front_m) -> np.ndarray:
         """(len(front_m), channels) 1 where the channel is on the bridge, else 0."""
         x = np.asarray(front_m, dtype=float)[:, None] + self._offsets[name][None, :]
         return ((x >= self.bridge_start_m) & (x <= self.crossing_end_m)).astype(float)

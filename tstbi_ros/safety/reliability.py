@@ -274,6 +274,8 @@ class FirstPassage:
     def _bandwidths(self) -> np.ndarray:
         """Each channel's statistical bandwidth B_e from the long-window spectrum (as the
         bound takes it)."""
+        if self._bank is None:
+            return np.full(self.n, math.nan)
         _, omega, width = self._bank
         out = np.empty(self.n)
         bandwidths(self.power_long, omega, width, out)
