@@ -303,3 +303,21 @@ class Growth:
         path = np.maximum(self.baseline[:, None] + kappa[:, None] * e_ahead, floor[:, None])
         path[far] = math.nan
         return path, ""
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) this module's kernels: the first response and
+    the first alert must not wait for them (:func:`tstbi_ros.safety.kernels.warm_up`)."""
+    one = np.ones(2)
+    power = np.ones((2, 3))
+    omega = width = np.ones(3)
+    energy_avg = np.zeros((2, 2))
+    since = np.zeros((2, 3))
+    growth_step(
+        one, one, 0.01, 0.1, np.full(3, 0.5), power, omega, width, 0.5, np.zeros(2),
+        np.zeros(2), energy_avg, since, np.zeros(2), True,
+    )  # fmt: skip
+    energy_ahead(
+        np.zeros(2), np.zeros(2), power, omega, width, np.ones((2, 4)), 0.01, 0.1, 0.5, 3,
+        np.empty((2, 3)),
+    )  # fmt: skip

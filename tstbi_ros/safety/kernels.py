@@ -268,9 +268,10 @@ def expected_extreme(state, power, omega, width_hz, duration_s, two_sided, out):
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) every kernel now: a node calls this at start-up,
-    so that the first responses of a stream do not wait for it (a one-off stall of a few
-    hundred ms delays every response queued behind it)."""
+    """Compile (or load from numba's cache) every kernel now, the growth forecast's too: a
+    node calls this at start-up, so that the first responses of a stream and the first alert
+    do not wait for it (a one-off stall of a few hundred ms delays every response queued
+    behind it)."""
     one = np.ones(2)
     state = np.ones((2, 9))
     bank = np.ones((3, 4)) * 0.1
@@ -296,4 +297,13 @@ def warm_up() -> None:
         np.empty(2),
     )
     expected_extreme(state, power, omega, width, 1.0, True, np.empty(2))
+    first_passage_reliability_path(
+        one, -one, True, state, power, power, omega, width, np.ones(3), 1.0,
+        np.ones((2, 3)), 1.0, np.empty(2),
+    )  # fmt: skip
+    bandwidths(power, omega, width, np.empty(2))
+    bounded_variances(state, power, power, omega, width, np.ones(3), 1.0, np.empty(2))
     sos_step(np.ones((1, 6)), np.zeros((1, 2, 2)), one, np.empty(2))
+    from tstbi_ros.safety import growth  # (it builds on these kernels)
+
+    growth.warm_up()
