@@ -60,7 +60,14 @@ def test_alert_unassessed_then_nan_blocks_stop_latched_never_proceed(spawn, feed
     assert pending.level == 1 and "assessment_pending" in pending.causes, pending.reason
     feeder.step(300)  # 1.5 s of the alerting motion integrated at the bridge: assessed
     feeder.step(700)
-    again = feeder.wait_for(lambda a: a.level == 0 and a.sequence > pending.sequence)
+    # assessed, and it cannot vouch for the rest of the crossing: no what-ifs here, and the
+    # ground motion ahead is forecast by nobody (no station up the line): REDUCE_SPEED, never
+    # PROCEED, while the alert stands
+    again = feeder.wait_for(
+        lambda a: a.sequence > pending.sequence and "reliability unknown during an alert" in a.reason
+    )
+    assert again.level == 2 and "no forecast is calibrated" in again.reason, again.reason
+    assert all(a.level != 0 for a in feeder.advisories if a.sequence > go.sequence)
     # NaN samples marked QUALITY_OK during the alert (the response stream stays regular, so
     # the ground-motion check alone must stop): STOP, latched, whatever the flag says
     feeder.step(1, gm_nan_station="GM00")
