@@ -63,9 +63,8 @@ def test_alert_unassessed_then_nan_blocks_stop_latched_never_proceed(spawn, feed
     # assessed, and it cannot vouch for the rest of the crossing: no what-ifs here, and the
     # ground motion ahead is forecast by nobody (no station up the line): REDUCE_SPEED, never
     # PROCEED, while the alert stands
-    again = feeder.wait_for(
-        lambda a: a.sequence > pending.sequence and "reliability unknown during an alert" in a.reason
-    )
+    unknown = "reliability unknown during an alert"
+    again = feeder.wait_for(lambda a: a.sequence > pending.sequence and unknown in a.reason)
     assert again.level == 2 and "no forecast is calibrated" in again.reason, again.reason
     assert all(a.level != 0 for a in feeder.advisories if a.sequence > go.sequence)
     # NaN samples marked QUALITY_OK during the alert (the response stream stays regular, so
