@@ -46,6 +46,13 @@ def register(sub) -> None:
         help="the instant-advice table (speed x lateral PGA x site class) of the bridge and "
         "consist; --out names the file",
     )
+    p.add_argument(
+        "--zeng2015",
+        action="store_true",
+        help="Zeng et al. 2015 Tables 4-5 reproduced (site II, 0.15 g, 150-410 km/h) and set "
+        "beside the paper's: PSD peaks, dominant frequencies, the transfers that are free of "
+        "the PSD convention; --quick: 2 speeds at a reduced resolution",
+    )
     p.add_argument("--limit-set", default="default", help="the table's limit set")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
     p.add_argument("--scheduler", default="", help="a dask.distributed scheduler address")
@@ -172,6 +179,78 @@ def _pem_sweep(ns: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _pem_zeng2015(ns: argparse.Namespace) -> int:
+    """Tables 4-5 of Zeng et al. 2015 reproduced (``randomvib/reconcile.py``)."""
+    import time
+
+    from tstbi_ros.progress import bar
+    from tstbi_ros.randomvib.reconcile import reproduce_case, reproduction_cases, summarise
+    from tstbi_ros.randomvib.sweep import sweep_executor
+
+    cases = reproduction_cases(quick=ns.quick)
+    t0 = time.perf_counter()
+    with (
+        sweep_executor(ns.workers, ns.scheduler) as ex,
+        bar(len(cases), "Zeng et al. 2015 Tables 4-5", "crossing") as b,
+    ):
+        futures = [ex.submit(reproduce_case, c) for c in cases]
+        rows = []
+        for fut in futures:
+            rows.append(fut.result())
+            b.update(1)
+    doc = {"cases": len(rows), "quick": ns.quick, "seconds": time.perf_counter() - t0,
+           "summary": summarise(rows), "rows": rows}  # fmt: skip
+    if ns.out:
+        out = Path(ns.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "zeng2015_tables_4_5.json").write_text(jsonout.dumps(doc))
+    if ns.json:
+        print(jsonout.dumps(doc))
+        return EXIT_OK
+    print(_zeng2015_text(doc))
+    return EXIT_OK
+
+
+def _zeng2015_text(doc: dict) -> str:
+    from tstbi_ros.randomvib.reconcile import CONVENTIONS
+
+    def rng(v: list[float], fmt: str) -> str:
+        a, b = (format(x, fmt) for x in v)
+        return a if a == b else f"{a}-{b}"
+
+    s = doc["summary"]
+    lines = [
+        f"Zeng et al. 2015 Tables 4-5 (case A), site II, DBGA 0.15 g: {doc['cases']} crossings "
+        f"in {doc['seconds']:.0f} s{' (quick: not figures to quote)' if doc['quick'] else ''}",
+        "  quantity: DVF ours | paper (Hz); PSD peak ours (one-sided per Hz) | paper (as "
+        "printed); ratio",
+    ]
+    for name, q in s["quantities"].items():
+        lines.append(
+            f"  {name}: {rng(q['ours_hz'], '.2f')} | {rng(q['paper_hz'], '.2f')} Hz; "
+            f"{rng(q['ours_peak'], '.3g')} | {rng(q['paper_peak'], '.3g')}; "
+            f"x{rng(q['ratio'], '.3g')}"
+        )
+    lines.append("  transfers (free of the PSD convention where both PSDs are one source's):")
+    for name, t in s["transfers"].items():
+        if name.startswith("track"):
+            text = ", ".join(f"{c} x{rng(t[c], '.3g')}" for c in CONVENTIONS)
+            lines.append(f"  {name}: ours / paper if the paper's PSD is {text}")
+            continue
+        line = f"  {name}: ours {rng(t['ours'], '.3g')}, paper {rng(t['paper'], '.3g')}, "
+        line += f"ratio x{rng(t['ratio'], '.3g')}"
+        if "ours_equivalent_damping" in t:
+            by = t["paper_equivalent_damping_by_convention"]
+            line += (
+                f"; single-mode damping ours {rng(t['ours_equivalent_damping'], '.3f')}, "
+                f"the paper's {rng(t['paper_equivalent_damping'], '.3f')} (its input and "
+                f"output of one convention) to {rng(by['two-sided per rad/s'], '.3f')} (its "
+                "output two-sided per rad/s against an input one-sided per Hz)"
+            )
+        lines.append(line)
+    return "\n".join(lines)
+
+
 QUICK_TABLE: dict[str, Any] = {
     "speeds_kmh": (250.0, 300.0),
     "pga_g": (0.0, 0.1, 0.2),
@@ -254,6 +333,8 @@ def run(ns: argparse.Namespace, extra: list[str]) -> int:
             return _pem_sweep(ns)
         if ns.table:
             return _pem_table(ns)
+        if ns.zeng2015:
+            return _pem_zeng2015(ns)
         return _pem_single(ns)
     except (DataFileError, ValueError) as e:
         print(f"tstbi pem: {e}", file=sys.stderr)
