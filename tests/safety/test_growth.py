@@ -15,6 +15,8 @@ from tstbi_ros.safety.growth import (
     Growth,
     SlowestMode,
     energy_ahead,
+    growth_step,
+    warm_up,
 )
 from tstbi_ros.safety.reliability import FirstPassage
 
@@ -84,6 +86,22 @@ def test_the_variance_ahead_is_the_baseline_plus_the_sensitivity_times_the_energ
     assert path[0, 0] == pytest.approx(1.25, rel=1e-3)  # now
     assert path[0, -1] == pytest.approx(0.25 + 4.0, rel=2e-2)  # 50 s later: steady
     assert np.all(np.diff(path[0]) >= -1e-12)  # rising with the drive
+
+
+def test_the_kernels_compiled_at_warm_up_serve_every_drive():
+    """A drive per channel and a drive ahead per channel reach the kernels as the writable
+    arrays warm_up compiled for: no new compilation inside a response's evaluation."""
+    warm_up()
+    before = (len(growth_step.signatures), len(energy_ahead.signatures))
+    g = Growth(2, pooled=False)
+    bank = np.zeros((2, 3)), np.ones(3), np.ones(3)
+    for drive in (1.0, np.array([1.0, 2.0])):
+        g.step(drive, np.zeros(2), 0.005, np.array([0.01, 0.1]), *bank)
+    g.variance_ahead(
+        np.ones((2, 2)), np.full(2, 1e6), np.full(2, 1e3), np.zeros(2), np.ones((2, 50)),
+        0.01, *bank, 5,
+    )  # fmt: skip
+    assert (len(growth_step.signatures), len(energy_ahead.signatures)) == before
 
 
 def test_few_degrees_of_freedom_raise_the_sensitivity():

@@ -154,6 +154,14 @@ def _upper(variance: np.ndarray, dof: np.ndarray) -> np.ndarray:
     return variance / _chi2_over_n(dof, -KAPPA_Z)
 
 
+def _writable(values: np.ndarray) -> np.ndarray:
+    """A C-contiguous, writable float64 array of ``values``: a read-only view (what
+    ``np.broadcast_to`` returns) is a type of its own to numba, compiled apart the first time
+    it comes (0.4-0.7 s inside a response's evaluation, from an empty cache) instead of at
+    :func:`warm_up`."""
+    return np.require(values, dtype=float, requirements=("C", "W"))
+
+
 class Growth:
     """The drive's running state for ``n_channels`` channels of one estimator (see the module
     docstring); :class:`~tstbi_ros.safety.reliability.FirstPassage` advances it with its own
@@ -186,7 +194,7 @@ class Growth:
         """``drive_sq``: one value for every channel, or one per channel; ``x`` the sample."""
         self.dt = dt
         growth_step(
-            np.ascontiguousarray(np.broadcast_to(drive_sq, (self.n,)), dtype=float),
+            _writable(np.broadcast_to(drive_sq, (self.n,))),
             x,
             dt,
             self.a_env(dt),
@@ -271,7 +279,7 @@ class Growth:
         if not math.isfinite(self.dt) or drive_ahead_sq.size == 0:
             return nan, "no drive yet"
         drive = np.atleast_2d(drive_ahead_sq)
-        drive = np.ascontiguousarray(np.broadcast_to(drive, (self.n, drive.shape[1])), float)
+        drive = _writable(np.broadcast_to(drive, (self.n, drive.shape[1])))
         e_ahead = np.empty((self.n, m))
         energy_ahead(
             self.env,
