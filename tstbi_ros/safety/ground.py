@@ -12,10 +12,12 @@ look-ahead reads NaN as zero acceleration (the model's gap rule). The forecast:
 - wave passage known (the scenario's stations share one motion arriving with known delays):
   a station's future is the motion already recorded at a station the waves reach earlier,
   shifted by the difference of the delays (early warning from stations up the line);
-- beyond that, persistence: the station's last window repeats; while a P-wave prediction
-  stands (``floor_mps2``: its bound at the bridge) the repeated window is scaled up so that
-  its lateral peak reaches the bound (its vertical to at most ``vertical_ratio`` of it), never
-  down: the recorded motion's shape at the predicted amplitude."""
+  before the streams' origin the waves had reached no station: quiet, not forecast;
+- beyond that, persistence: the last window of the motion recorded for the station (its own,
+  or the early station's newest) repeats; while a P-wave prediction stands (``floor_mps2``:
+  its bound at the bridge) the repeated window is scaled up so that its lateral peak reaches
+  the bound (its vertical to at most ``vertical_ratio`` of it), never down: the recorded
+  motion's shape at the predicted amplitude. The recorded part is never raised."""
 
 from __future__ import annotations
 
@@ -189,6 +191,19 @@ class StationRecords:
             self._joined[i] = joined
         return joined
 
+    def span(self, i: int, k0: int, k1: int) -> np.ndarray:
+        """(k1 - k0, 3) station ``i``'s samples ``k0 .. k1 - 1`` (x, y, z); NaN where not
+        kept or not received (yet)."""
+        out = np.full((max(0, k1 - k0), 3), np.nan)
+        lo, hi = max(k0, self._base[i]), min(k1, self._next[i])
+        if hi > lo and self._xyz[i]:
+            out[lo - k0 : hi - k0] = self.samples(i)[lo - self._base[i] : hi - self._base[i]]
+        return out
+
+    def nearest_stations(self, support_x_m: np.ndarray) -> tuple[int, ...]:
+        """The stations nearest to any of the supports (indices)."""
+        return tuple(i for i, _ in self._nearest(support_x_m))
+
     def _sample(self, i: int, k: int) -> np.ndarray | None:
         """Station ``i``'s sample ``k`` (x, y, z), None where not kept."""
         ends = self._lat_end[i]
@@ -304,25 +319,55 @@ class StationRecords:
         k0, k1 = math.floor(t0_s * self.fs), math.ceil(t1_s * self.fs)
         idx = np.arange(k0, k1 + 1)
         out = np.zeros((idx.size, 2 * support_x_m.size))
-        per_station = {}
+        w = max(1, round(forecast_window_s * self.fs))
+        per_station: dict[int, np.ndarray] = {}
         for s, x in enumerate(support_x_m):
             i = int(np.argmin(np.abs(self.chainages - x)))
             if i not in per_station:
-                a = np.nan_to_num(self.samples(i)[:, 1:3], nan=0.0)  # the gap rule
-                base, nxt = self._base[i], self._next[i]
-                series = np.zeros((idx.size, 2))
-                if a.shape[0]:
-                    w = max(1, min(a.shape[0], round(forecast_window_s * self.fs)))
-                    tail = a[-w:]
-                    known = (idx >= base) & (idx < nxt)
-                    series[known] = a[idx[known] - base]
-                    ahead = idx >= nxt
-                    series[ahead] = tail[(idx[ahead] - nxt) % w]
-                    recorded = self._from_earlier_station(i, idx, series)
-                    _raise_to(series, ahead & ~recorded, floor_mps2, vertical_ratio)
-                per_station[i] = series
+                per_station[i] = self._forecast(i, idx, w, floor_mps2, vertical_ratio)
             out[:, 2 * s : 2 * s + 2] = per_station[i]
         return out
+
+    def _recorded_until(self, i: int) -> int:
+        """The sample index (exclusive) up to which station ``i``'s motion is recorded: its
+        own samples, and with wave passage known the early station's shifted by the
+        difference of arrivals (before the streams' origin: known quiet)."""
+        end = self._next[i]
+        if self.delays is not None:
+            j = int(np.argmin(self.delays))
+            if j != i and self._xyz[j]:
+                shift = round((self.delays[i] - self.delays[j]) * self.fs)
+                end = max(end, self._next[j] + shift)
+        return end
+
+    def _recorded(self, i: int, idx: np.ndarray) -> np.ndarray:
+        """(n, 2) lateral/vertical of station ``i`` at sample indices ``idx`` that are
+        recorded (:meth:`_recorded_until`); zero where nothing is kept (and NaN: the gap
+        rule)."""
+        series = np.zeros((idx.size, 2))
+        if self._xyz[i]:
+            base, nxt = self._base[i], self._next[i]
+            known = (idx >= base) & (idx < nxt)
+            a = self.samples(i)
+            series[known] = np.nan_to_num(a[idx[known] - base, 1:3], nan=0.0)
+        self._from_earlier_station(i, idx, series)
+        return series
+
+    def _forecast(
+        self, i: int, idx: np.ndarray, w: int, floor_mps2: float, vertical_ratio: float
+    ) -> np.ndarray:
+        """Station ``i``'s lateral/vertical at ``idx``: the recorded motion, and beyond it
+        the last ``w`` samples of it repeating (persistence of the motion the station is
+        about to feel, which with wave passage known is the early station's newest),
+        raised to ``floor_mps2`` (never the recorded part)."""
+        end = self._recorded_until(i)
+        series = self._recorded(i, idx)
+        ahead = idx >= end
+        if ahead.any():
+            tail = self._recorded(i, np.arange(end - w, end))
+            series[ahead] = tail[(idx[ahead] - end) % w]
+            _raise_to(series, ahead, floor_mps2, vertical_ratio)
+        return series
 
     def _before_origin(self, i: int, idx: np.ndarray) -> np.ndarray:
         """The samples of station ``i`` whose motion the station the waves reach first
