@@ -69,6 +69,8 @@ class PWaveConfig:
     vp_kmps: float
     vs_kmps: float
     p_window_hv_max: float
+    s_window_s: float
+    s_hv_min: float
     forecast_vertical_ratio: float
     upper_z: float
     alert_upper_pga_mps2: float
@@ -162,12 +164,18 @@ def distance_from_pd_km(cfg: PWaveConfig, magnitude, log10_pd_cm):
 
 
 def predict_log10(
-    cfg: PWaveConfig, magnitude: float, p_d_m: float, offset_m: float = 0.0
+    cfg: PWaveConfig,
+    magnitude: float,
+    p_d_m: float,
+    offset_m: float = 0.0,
+    farther_m: float = 0.0,
 ) -> tuple[float, float]:
     """(mean, standard deviation) of log10 PGA (m/s^2) at a site ``offset_m`` along the line
     from the station: the magnitude's and the P_d relation's scatter integrated by Gauss-
     Hermite quadrature (R re-inferred at every node), the ground-motion model's added in
-    quadrature; the site's distance is the near bound ``max(|R - offset|, distance_min)``."""
+    quadrature; the site's distance is the near bound ``max(|R - offset|, distance_min)``, or
+    where the site is known to be at least ``farther_m`` farther from the source than the
+    station (its P wave not yet arrived: :func:`farther_bound_m`) ``R + farther``."""
     nodes, weights = np.polynomial.hermite_e.hermegauss(_QUADRATURE_POINTS)
     weights = weights / weights.sum()
     m = np.clip(
@@ -176,6 +184,8 @@ def predict_log10(
     log_pd = math.log10(p_d_m * 100.0) + cfg.pd_sigma_log10 * nodes[None, :]
     r = distance_from_pd_km(cfg, m, log_pd)
     x = np.maximum(np.abs(r - abs(offset_m) / 1000.0), cfg.distance_min_km)
+    if farther_m > 0.0:
+        x = np.maximum(x, r + min(farther_m, abs(offset_m)) / 1000.0)
     log_a = ground_motion_log10(cfg, m, x)
     w = weights[:, None] * weights[None, :]
     mean = float(np.sum(w * log_a))
@@ -212,13 +222,30 @@ def s_wave_delay_s(cfg: PWaveConfig, est: PWaveEstimate, offset_m: float = 0.0) 
     return max(0.0, far / cfg.vs_kmps - est.distance_km / cfg.vp_kmps)
 
 
+def farther_bound_m(cfg: PWaveConfig, quiet_s: float, offset_m: float) -> float:
+    """How much farther from the source (m) a site ``offset_m`` along the line from the
+    station is at least, when it has felt no P wave ``quiet_s`` after the station's onset:
+    ``vp quiet_s`` (the P wave travels at ``vp`` wherever the source lies: the "not yet
+    arrived" constraint of network early warning, e.g. Satriano et al. 2008), at most
+    ``|offset|`` (the triangle inequality's far bound)."""
+    return min(max(0.0, quiet_s) * cfg.vp_kmps * 1000.0, abs(offset_m))
+
+
+def s_wave_at_site_s(cfg: PWaveConfig, s_picked_s: float, offset_m: float) -> float:
+    """Seconds after the S wave was picked at the station by which it has reached a site
+    ``offset_m`` along the line, wherever the source lies (its distance grows by at most
+    ``|offset|``)."""
+    return s_picked_s + abs(offset_m) / 1000.0 / cfg.vs_kmps
+
+
 @lru_cache(maxsize=256)  # the decider asks at every response while a prediction stands
 def pga_at_mps2(
-    cfg: PWaveConfig, est: PWaveEstimate, offset_m: float, z: float
+    cfg: PWaveConfig, est: PWaveEstimate, offset_m: float, z: float, farther_m: float = 0.0
 ) -> tuple[float, float, float]:
     """(median, log10 standard deviation, the bound at ``z`` standard deviations) of the peak
-    horizontal acceleration (m/s^2) at a site ``offset_m`` along the line from the station."""
-    mean, sigma = predict_log10(cfg, est.magnitude, est.p_d_m, offset_m)
+    horizontal acceleration (m/s^2) at a site ``offset_m`` along the line from the station
+    (``farther_m``: see :func:`predict_log10`)."""
+    mean, sigma = predict_log10(cfg, est.magnitude, est.p_d_m, offset_m, farther_m)
     return 10.0**mean, sigma, 10.0 ** (mean + z * sigma)
 
 

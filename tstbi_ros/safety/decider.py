@@ -27,13 +27,16 @@ from tstbi_ros.groundmotion.pwave import (
     PWaveConfig,
     PWaveEstimate,
     default_pwave_config,
+    farther_bound_m,
     pga_at_mps2,
+    s_wave_at_site_s,
     s_wave_delay_s,
     stands,
 )
 from tstbi_ros.groundmotion.station_input import CONFLICT, Offer
 from tstbi_ros.groundmotion.units import STANDARD_GRAVITY_MPS2
 from tstbi_ros.safety.advisory import Advisory, AdvisoryPolicy, Condition
+from tstbi_ros.safety.arrivals import ArrivalWatch
 from tstbi_ros.safety.ground import StationRecords
 from tstbi_ros.safety.indices import BridgeDrive, IndexState, ResponseSample, SafetyMonitor
 from tstbi_ros.safety.instant import InstantAdvice
@@ -111,6 +114,11 @@ class Decider:
         self._drive_ahead: tuple[int, np.ndarray | None, str] | None = None  # step, drive, why
         self.clock = clock
         self.records = records
+        if support_x_m is not None:
+            sites = records.nearest_stations(support_x_m)
+        else:
+            sites = tuple(i for i, c in enumerate(records.chainages) if 0.0 <= c <= bridge_end_m)
+        self.arrivals = ArrivalWatch(records, self.pwave, sites)  # S picked, bridge quiet
         self.monitor = monitor  # None: no limit set (the limit error is said)
         self.limit_error = limit_error
         self.lookahead_available = lookahead_available
@@ -453,19 +461,21 @@ class Decider:
         """(m/s^2, a line saying whose) the largest upper bound at the bridge of the active
         alerts' P-wave predictions that stand at the model's time (their window held the P
         wave alone: :func:`~tstbi_ros.groundmotion.pwave.stands`): from the time the
-        prediction fired (the sample clock) until the S wave has reached the bridge wherever
-        the source lies (:func:`~tstbi_ros.groundmotion.pwave.s_wave_delay_s`), after which
-        the recorded motion says more; a station outside the layout or a prediction of unknown time
-        stands while its alert is active. (0, '') when none stands. The bound is the
-        prediction's ``upper_z`` standard deviations above its median, at the bridge's
-        nearest point to the station."""
+        prediction fired (the sample clock) until the S wave has reached the bridge, after
+        which the recorded motion says more - wherever the source lies
+        (:func:`~tstbi_ros.groundmotion.pwave.s_wave_delay_s`), or sooner once the S wave was
+        picked at the station (:mod:`tstbi_ros.safety.arrivals`); a station outside the
+        layout or a prediction of unknown time stands while its alert is active. (0, '') when
+        none stands. The bound is the prediction's ``upper_z`` standard deviations above its
+        median, at the bridge's nearest point to the station, there at the near bound of
+        distance, or farther while the bridge has stayed quiet after the station's onset."""
         best, said = 0.0, ""
         cfg = self.pwave
         for _, a in self.alerts:
             p = a.prediction
             if p is None or not stands(cfg, p):
                 continue
-            offset = 0.0
+            offset = farther = 0.0
             if a.station_id in self.records.ids:
                 c = float(self.records.chainages[self.records.ids.index(a.station_id)])
                 end = self.bridge_end_m if math.isfinite(self.bridge_end_m) else c
@@ -473,15 +483,23 @@ class Decider:
             if math.isfinite(a.trigger_model_s):
                 if self.model_time < a.trigger_model_s:
                     continue  # not reached on the sample clock
-                if self.model_time > a.p_onset_model_s + s_wave_delay_s(cfg, p, offset):
+                onset = a.p_onset_model_s
+                if self.model_time > onset + s_wave_delay_s(cfg, p, offset):
                     continue  # the S wave is at the bridge: the recording replaces it
-            _, _, upper = pga_at_mps2(cfg, p, offset, cfg.upper_z)
+                picked = self.arrivals.s_picked_s(a.station_id, onset, self.model_time)
+                if self.model_time > s_wave_at_site_s(cfg, picked, offset):  # NaN: False
+                    continue  # picked at the station, since arrived at the bridge
+                quiet = self.arrivals.quiet_s(onset, self.model_time)
+                farther = farther_bound_m(cfg, quiet, offset)
+            _, _, upper = pga_at_mps2(cfg, p, offset, cfg.upper_z, farther)
             if upper > best:
                 best = upper
+                still = f"; the bridge, still quiet, {farther / 1000:.1f} km farther"
                 said = (
                     f"P-wave prediction at {a.station_id}: M {p.magnitude:.1f}, "
                     f"{upper / STANDARD_GRAVITY_MPS2:.2f} g at the bridge ({cfg.upper_z:g} "
-                    "sigma above the median) until its S wave reaches the bridge"
+                    f"sigma above the median{still if farther else ''}) until its S wave "
+                    "reaches the bridge"
                 )
         return best, said
 
