@@ -21,6 +21,7 @@ from tstbi_ros.commands import (
     gm,
     keys,
     launch,
+    line,
     modes,
     node,
     pem,
@@ -54,6 +55,7 @@ COMMANDS = (
     check,
     pem,
     evaluate,
+    line,
     demo,
     bench,
 )

@@ -25,6 +25,7 @@ def _modal_cache_file(
     track_file: str | None,
     approach_length_m: float | None = None,
     pier_height_m: float | None = None,
+    overrides: tuple[tuple[str, str, float], ...] = (),
 ) -> Path:
     """Where the modal basis of these parameter files is kept between processes: the key
     hashes the files, the modules that build the basis and the numpy/scipy versions, so a
@@ -49,7 +50,25 @@ def _modal_cache_file(
         h.update(f"approach {approach_length_m!r}".encode())
     if pier_height_m is not None:
         h.update(f"pier height {pier_height_m!r}".encode())
+    if overrides:
+        h.update(f"overrides {overrides!r}".encode())
     return cache_root() / f"modal-{h.hexdigest()[:24]}.pickle"
+
+
+def override_bridge(bridge, overrides: tuple[tuple[str, str, float], ...]):
+    """``bridge`` with (section, key, value) replaced; an unknown section or key is a
+    :class:`DataFileError` that names it."""
+    import dataclasses
+
+    for section, key, value in overrides:
+        part = getattr(bridge, section, None)
+        if part is None or not dataclasses.is_dataclass(part):
+            raise DataFileError(f"bridge override: no section {section!r}")
+        if key not in {f.name for f in dataclasses.fields(part)}:
+            raise DataFileError(f"bridge override: no key {key!r} in [{section}]")
+        kind = type(getattr(part, key))
+        bridge = params_replace(bridge, **{section: params_replace(part, **{key: kind(value)})})
+    return bridge
 
 
 def default_modal(
@@ -57,18 +76,21 @@ def default_modal(
     track_file: str | None = None,
     approach_length_m: float | None = None,
     pier_height_m: float | None = None,
+    overrides: tuple[tuple[str, str, float], ...] = (),
 ) -> ModalStructure:
     """The modal structure of a bridge and track, cached per process and on disk (building
     it takes ~13 s; every node and benchmark process needs it). ``approach_length_m``
     replaces the bridge file's length of slab track on the subgrade at each end (a train
     that approaches from afar: 1.8 km builds in ~60 s, with the same modes below 80 Hz).
-    ``pier_height_m`` replaces the piers' height (the random-vibration sweeps)."""
+    ``pier_height_m`` replaces the piers' height (the random-vibration sweeps);
+    ``overrides`` (section, key, value) replace more of the bridge file's values (a line's
+    parametric bridges: :mod:`tstbi_ros.line`)."""
     import pickle
 
-    key = (bridge_file, track_file, approach_length_m, pier_height_m)
+    key = (bridge_file, track_file, approach_length_m, pier_height_m, overrides)
     if key in _MODAL_CACHE:
         return _MODAL_CACHE[key]
-    cache = _modal_cache_file(bridge_file, track_file, approach_length_m, pier_height_m)
+    cache = _modal_cache_file(bridge_file, track_file, approach_length_m, pier_height_m, overrides)
     modal = None
     if cache.is_file():
         try:
@@ -87,6 +109,7 @@ def default_modal(
             bridge = params_replace(
                 bridge, layout=params_replace(bridge.layout, approach_length_m=approach_length_m)
             )
+        bridge = override_bridge(bridge, overrides)
         if pier_height_m is not None:
             if not (math.isfinite(pier_height_m) and 2.0 <= pier_height_m <= 200.0):
                 raise DataFileError(f"pier_height_m = {pier_height_m} m: 2-200 m expected")
