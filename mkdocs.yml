@@ -13,6 +13,7 @@ nav:
   - Ground-motion input: ground-motion.md
   - Bags and replay: bags.md
   - Dispatch integration: dispatch.md
+  - A whole line: line.md
   - Performance: performance.md
   - Development: development.md
   - References: references.md
