@@ -163,3 +163,17 @@ def test_the_plan_command_refuses_a_bad_file(tmp_path):
     )
     assert out.returncode == 3
     assert f"{bad} [line]: length_m = 5.0 must be in [1000, 2e+06]" in out.stderr
+
+
+def test_a_bridge_override_names_what_it_does_not_know():
+    from tstbi_ros.datafiles import DataFileError
+    from tstbi_ros.model.basis import override_bridge
+    from tstbi_ros.model.params import load_bridge
+
+    bridge = override_bridge(load_bridge(), (("layout", "spans", 4), ("pier", "height_m", 12.0)))
+    assert bridge.layout.spans == 4 and isinstance(bridge.layout.spans, int)
+    assert bridge.pier.height_m == 12.0
+    with pytest.raises(DataFileError, match="no section 'deck'"):
+        override_bridge(load_bridge(), (("deck", "spans", 4),))
+    with pytest.raises(DataFileError, match=r"no key 'piers' in \[layout\]"):
+        override_bridge(load_bridge(), (("layout", "piers", 4),))
