@@ -184,3 +184,21 @@ def test_the_forecast_beyond_the_record_is_its_newest_window_and_quiet_ground_is
     newest = p_wave[-int(fs) :]  # the station's newest second repeats, raised to the floor
     np.testing.assert_allclose(ahead[: int(fs)], newest / np.max(np.abs(newest)), atol=1e-9)
     np.testing.assert_allclose(ahead[int(fs) : 2 * int(fs)], ahead[: int(fs)])
+
+
+def test_a_span_of_samples_is_the_kept_record_with_nan_where_none_is():
+    rng = np.random.default_rng(5)
+    rec = StationRecords([("A", 0.0)], 100.0, keep_s=3.0)
+    k = 0
+    while k < 700:  # blocks of uneven length; older than 3 s let go
+        n = int(rng.integers(1, 40))
+        rec.add("A", k, *rng.normal(size=(3, n)))
+        k += n
+    base, nxt = rec._base[0], rec._next[0]
+    assert base > 0
+    joined = rec.samples(0)
+    for k0, k1 in [(base - 50, base + 10), (base + 3, nxt - 7), (nxt - 5, nxt + 20), (0, 5)]:
+        got = rec.span(0, k0, k1)
+        for row, kk in enumerate(range(k0, k1)):
+            want = joined[kk - base] if base <= kk < nxt else np.full(3, np.nan)
+            np.testing.assert_array_equal(got[row], want)

@@ -196,8 +196,16 @@ class StationRecords:
         kept or not received (yet)."""
         out = np.full((max(0, k1 - k0), 3), np.nan)
         lo, hi = max(k0, self._base[i]), min(k1, self._next[i])
-        if hi > lo and self._xyz[i]:
-            out[lo - k0 : hi - k0] = self.samples(i)[lo - self._base[i] : hi - self._base[i]]
+        if hi <= lo or not self._xyz[i]:
+            return out
+        ends = self._lat_end[i]
+        j = bisect.bisect_right(ends, lo)  # the block sample lo falls in
+        while j < len(ends) and ends[j] - self._xyz[i][j].shape[0] < hi:
+            block = self._xyz[i][j]
+            first = ends[j] - block.shape[0]
+            a, b = max(lo, first), min(hi, ends[j])  # only the blocks it needs, not a join
+            out[a - k0 : b - k0] = block[a - first : b - first]
+            j += 1
         return out
 
     def nearest_stations(self, support_x_m: np.ndarray) -> tuple[int, ...]:
