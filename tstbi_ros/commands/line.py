@@ -95,9 +95,12 @@ def run(ns: argparse.Namespace, extra: list[str]) -> int:
             f"the line at {t['speed_kmh']:g} km/h, {t['length_m']:.1f} m"
         )
         for m in t["meets"]:
-            near = min(m["stations_local_m"].items(), key=lambda p: abs(p[1] - 0.0))
+            frame = m["stations_local_m"]
+            behind = min(frame.items(), key=lambda p: p[1])  # the farthest up the train's way
             print(
-                f"    meets {m['bridge']} in {m['distance_m']:g} m ({m['eta_s']:.1f} s); in "
-                f"its frame the nearest station to the entry is {near[0]} at {near[1]:g} m"
+                f"    meets {m['bridge']} in {m['distance_m']:g} m ({m['eta_s']:.1f} s); in its "
+                "frame (-0.5 to 10 km): "
+                + ", ".join(f"{sid} {x:g} m" for sid, x in frame.items() if -500 <= x <= 1e4)
+                + f"; up the line {behind[0]} {behind[1]:g} m"
             )
     return EXIT_OK
