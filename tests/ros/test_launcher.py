@@ -157,6 +157,15 @@ def test_single_process_mode(tmp_path, spawn):
             "keys_dir 'nowhere': no such folder",
         ),
         ("[launch]\n", "nothing to launch"),
+        (
+            '[launch]\ncontain_failures = "all"\n[[node]]\nname = "a"\nkind = "probe_sink"\n',
+            "contain_failures 'all' is not",
+        ),
+        (
+            '[[node]]\nname = "a"\nkind = "probe_sink"\nnamespace = "/t/T1"\n'
+            '[[node]]\nname = "a"\nkind = "probe_sink"\nnamespace = "t/T1"\n',
+            "node names are not unique in their namespace: t/T1/a",
+        ),
     ],
 )
 def test_bad_config_names_file_and_key(tmp_path, text, message):
@@ -294,3 +303,16 @@ def test_a_node_whose_dds_teardown_hangs_exits_with_its_runs_code():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 3 and time.monotonic() - t0 < 20
     assert "the DDS teardown has not ended after 0.3 s" in r.stderr
+
+
+def test_one_node_name_in_two_namespaces_is_two_nodes(tmp_path):
+    path = tmp_path / "two.toml"
+    path.write_text(
+        '[launch]\ncontain_failures = "namespace"\n'
+        '[[node]]\nname = "a"\nkind = "probe_sink"\nnamespace = "/trains/T1"\n'
+        '[[node]]\nname = "a"\nkind = "probe_sink"\nnamespace = "/trains/T2"\n'
+        '[[node]]\nname = "a"\nkind = "probe_sink"\n'
+    )
+    cfg = load_launch_config(path, set(NODE_KINDS))
+    assert [n.label for n in cfg.nodes] == ["trains/T1/a", "trains/T2/a", "a"]
+    assert cfg.contain_failures == "namespace"

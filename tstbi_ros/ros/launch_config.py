@@ -7,6 +7,9 @@ domain_id = 17                  # optional, 0..101
 stop_timeout_s = 5.0            # SIGINT, then SIGTERM, then SIGKILL after this long
 keys_dir = "keys"               # optional (tstbi keys create): given to every node that
                                 # signs or verifies (relative: to this file's folder)
+contain_failures = ""           # "namespace": a node that fails in a namespace (a train's
+                                # node set) ends nothing outside it; "" (default): any failure
+                                # ends the launch, after the fail-safe advisory is out
 
 [[node]]
 name = "recorder"               # ROS node name, unique
@@ -45,6 +48,14 @@ class NodeSpec:
     parameters: dict[str, Any] = field(default_factory=dict)
     required: bool = False
 
+    @property
+    def label(self) -> str:
+        """The node's fully qualified name without the leading slash (``trains/T1/safety``;
+        ``safety`` in the root namespace): unique in a launch, and what its lines are
+        prefixed with."""
+        ns = self.namespace.strip("/")
+        return f"{ns}/{self.name}" if ns else self.name
+
 
 @dataclass(frozen=True)
 class LaunchConfig:
@@ -54,6 +65,7 @@ class LaunchConfig:
     domain_id: int | None = None
     stop_timeout_s: float = 5.0
     keys_dir: str = ""
+    contain_failures: str = ""  # "namespace": a node failing in one ends nothing outside it
 
 
 def with_keys_dir(config: LaunchConfig, declares_keys: Callable[[str], bool]) -> LaunchConfig:
@@ -115,8 +127,14 @@ def parse_launch_config(doc: dict, path: Path, known_kinds: set[str]) -> LaunchC
             "domain_id": int,
             "stop_timeout_s": (int, float),
             "keys_dir": str,
+            "contain_failures": str,
         },
     )
+    contain = launch.get("contain_failures", "")
+    if contain not in ("", "namespace"):
+        raise LaunchConfigError(
+            f'{path}: [launch]: contain_failures {contain!r} is not "" or "namespace"'
+        )
     discovery = launch.get("discovery_range", "LOCALHOST").upper()
     if discovery not in DISCOVERY_RANGES:
         raise LaunchConfigError(
@@ -175,11 +193,15 @@ def parse_launch_config(doc: dict, path: Path, known_kinds: set[str]) -> LaunchC
         )
     if not nodes:
         raise LaunchConfigError(f"{path}: no [[node]] table: nothing to launch")
-    names = [n.name for n in nodes]
-    duplicate = {n for n in names if names.count(n) > 1}
+    names = [n.label for n in nodes]  # node names are unique per namespace (ROS's rule)
+    duplicate = sorted({n for n in names if names.count(n) > 1})
     if duplicate:
-        raise LaunchConfigError(f"{path}: node names are not unique: {', '.join(duplicate)}")
-    return LaunchConfig(path, tuple(nodes), discovery, domain, stop_timeout, keys_dir)
+        raise LaunchConfigError(
+            f"{path}: node names are not unique in their namespace: {', '.join(duplicate)}"
+        )
+    return LaunchConfig(
+        path, tuple(nodes), discovery, domain, stop_timeout, keys_dir, contain_failures=contain
+    )
 
 
 def load_launch_config(path: Path | str, known_kinds: set[str]) -> LaunchConfig:

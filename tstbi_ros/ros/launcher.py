@@ -51,6 +51,12 @@ TRAIN_STOP_LINE = "advisory publisher is lost"  # the train node's words for it
 NO_SPACE = "No space left on device"
 
 
+def _ns(spec_or_child) -> str:
+    """The namespace without slashes ('' the root)."""
+    spec = getattr(spec_or_child, "spec", spec_or_child)
+    return spec.namespace.strip("/")
+
+
 def ros_arguments(spec: NodeSpec) -> list[str]:
     """``--ros-args`` for one node: its name, namespace and parameters (values as JSON)."""
     args = ["--ros-args", "-r", f"__node:={spec.name}"]
@@ -125,9 +131,9 @@ class Launcher:
         self.failure: dict | None = None  # the node whose failure ended the launch
         self.stop_times: dict[str, float] = {}  # node -> seconds from its stop signal to exit
         self._t0 = time.monotonic()
-        self._advisory_at = -1.0  # monotonic time of the safety node's latest ADVISORY line
-        self._advisory_line = ""  # and the line
-        self._train_stop_at = -1.0  # monotonic time a train node took its safety node's loss
+        # per namespace: monotonic time of its safety node's latest ADVISORY line, and the line
+        self._advisory: dict[str, tuple[float, str]] = {}
+        self._train_stop_at: dict[str, float] = {}  # and when its train took that node's loss
         self._no_space: set[str] = set()  # nodes whose output said ENOSPC
 
     def _print(self, text: str) -> None:
@@ -135,13 +141,12 @@ class Launcher:
             self.out.write(text + "\n")
             self.out.flush()
 
-    def _forward(self, name: str, stream, kind: str = "") -> None:
+    def _forward(self, name: str, stream, kind: str = "", ns: str = "") -> None:
         for line in iter(stream.readline, ""):
             if kind == "safety" and "ADVISORY #" in line:
-                self._advisory_line = line
-                self._advisory_at = time.monotonic()
+                self._advisory[ns] = (time.monotonic(), line)
             if kind == "train" and TRAIN_STOP_LINE in line:
-                self._train_stop_at = time.monotonic()
+                self._train_stop_at[ns] = time.monotonic()
             if NO_SPACE in line:
                 self._no_space.add(name)
             self._print(f"[{name}] {line.rstrip()}")
@@ -160,10 +165,12 @@ class Launcher:
             preexec_fn=_die_with_parent,
         )
         forwarder = threading.Thread(
-            target=self._forward, args=(spec.name, process.stdout, spec.kind), daemon=True
+            target=self._forward,
+            args=(spec.label, process.stdout, spec.kind, _ns(spec)),
+            daemon=True,
         )
         forwarder.start()
-        self._print(f"[launch] started {spec.name} ({spec.kind}), pid {process.pid}")
+        self._print(f"[launch] started {spec.label} ({spec.kind}), pid {process.pid}")
         return _Child(spec, process, forwarder)
 
     def request_stop(self, *_: object) -> None:
@@ -194,7 +201,7 @@ class Launcher:
             for child in running:
                 if child.process.poll() is None:
                     if sig is not signal.SIGINT:
-                        self._print(f"[launch] {child.spec.name} did not stop: {sig.name}")
+                        self._print(f"[launch] {child.spec.label} did not stop: {sig.name}")
                     with contextlib.suppress(ProcessLookupError):
                         child.process.send_signal(sig)
             deadline = time.monotonic() + wait_s
@@ -202,8 +209,8 @@ class Launcher:
             while time.monotonic() < deadline and any(c.process.poll() is None for c in running):
                 time.sleep(0.02)
                 for c in running:
-                    if c.process.poll() is not None and c.spec.name not in self.stop_times:
-                        self.stop_times[c.spec.name] = time.monotonic() - t_sig
+                    if c.process.poll() is not None and c.spec.label not in self.stop_times:
+                        self.stop_times[c.spec.label] = time.monotonic() - t_sig
             running = [c for c in running if c.process.poll() is None]
             if not running:
                 break
@@ -212,24 +219,44 @@ class Launcher:
         """The safety node is dead: keep the trains and recorders up until the train nodes
         have taken it as STOP, and their braking is recorded."""
         died = time.monotonic()
-        trains = [c for c in self.children if c.spec.kind == "train" and c is not dead]
+        trains = [c for c in self._peers(dead) if c.spec.kind == "train"]
         if not trains or any(c.process.poll() is not None for c in trains):
             return
         deadline = died + TRAIN_STOP_WAIT_S
-        while time.monotonic() < deadline and self._train_stop_at < died:
+
+        def stop_at() -> float:
+            ns = _ns(dead)
+            at = self._train_stop_at.values() if not ns else [self._train_stop_at.get(ns, -1.0)]
+            return max(at, default=-1.0)
+
+        while time.monotonic() < deadline and stop_at() < died:
             time.sleep(0.01)
-        if self._train_stop_at >= died:
+        if stop_at() >= died:
             self._print(
-                f"[launch] the train took the loss of {dead.spec.name} as STOP "
-                f"{self._train_stop_at - died:.2f} s after it; recording its braking for "
+                f"[launch] the train took the loss of {dead.spec.label} as STOP "
+                f"{stop_at() - died:.2f} s after it; recording its braking for "
                 f"{BRAKING_RECORD_S:g} s"
             )
         else:
             self._print(
                 f"[launch] no STOP from the train within {TRAIN_STOP_WAIT_S:g} s of the loss "
-                f"of {dead.spec.name}; recording {BRAKING_RECORD_S:g} s more"
+                f"of {dead.spec.label}; recording {BRAKING_RECORD_S:g} s more"
             )
         time.sleep(BRAKING_RECORD_S)
+
+    def _peers(self, dead: _Child) -> list[_Child]:
+        """The nodes a failure of ``dead`` concerns: its namespace's (a train's node set), or
+        every node for one in the root namespace."""
+        ns = _ns(dead.spec)
+        return [c for c in self.children if c is not dead and (not ns or _ns(c.spec) == ns)]
+
+    def _latest_advisory(self, dead: _Child) -> tuple[float, str]:
+        """(when, line) of the newest ADVISORY of the safety node that decides on ``dead``'s
+        loss: its namespace's, or any for a node in the root namespace."""
+        ns = _ns(dead.spec)
+        if ns:
+            return self._advisory.get(ns, (-1.0, ""))
+        return max(self._advisory.values(), default=(-1.0, ""))
 
     def _fail_safe_wait(self, dead: _Child) -> None:
         """Keep the safety node and the recorders up until the safety node has said what the
@@ -239,7 +266,7 @@ class Launcher:
             self._train_stop_wait(dead)
             return
         died = time.monotonic()
-        safety = [c for c in self.children if c.spec.kind == "safety" and c is not dead]
+        safety = [c for c in self._peers(dead) if c.spec.kind == "safety"]
         if not safety or any(c.process.poll() is not None for c in safety):
             return
         words = LOSS_WORDS.get(dead.spec.kind)
@@ -249,7 +276,7 @@ class Launcher:
         deadline = died + FAILSAFE_WAIT_S
         found = stands = False
         while time.monotonic() < deadline:
-            at, line = self._advisory_at, self._advisory_line
+            at, line = self._latest_advisory(dead)
             # an advisory decided before the loss may still come out after it: the one for
             # the loss names it; a latched STOP already in force cannot rise further
             found = at >= died and words in line
@@ -260,15 +287,40 @@ class Launcher:
         if found:
             self._print(
                 f"[launch] the safety node published its advisory "
-                f"{self._advisory_at - died:.2f} s after the loss of {dead.spec.name}"
+                f"{self._latest_advisory(dead)[0] - died:.2f} s after the loss of "
+                f"{dead.spec.label}"
             )
         else:
             self._print(
-                f"[launch] no new advisory for the loss of {dead.spec.name} "
+                f"[launch] no new advisory for the loss of {dead.spec.label} "
                 + ("(a latched STOP is in force)" if stands else f"within {FAILSAFE_WAIT_S:g} s")
                 + "; the advisory in force stands"
             )
         time.sleep(RECORD_GRACE_S)
+
+    def _contains(self, child: _Child) -> bool:
+        """Whether ``child``'s failure stays within its namespace (the launch says so, and it
+        has one: a train's node set; the shared nodes of the root namespace end the launch)."""
+        return self.config.contain_failures == "namespace" and bool(_ns(child.spec))
+
+    def _contain(self, child: _Child) -> None:
+        """A node failed in a namespace: say so, remember the first failure (the exit code),
+        wait for its namespace's fail-safe advisory, and let everything else run on."""
+        when = time.monotonic() - self._t0
+        if self.failure is None:
+            self.failure = {
+                "node": child.spec.label,
+                "kind": child.spec.kind,
+                "how": _describe(child.process.returncode),
+                "at_s": round(when, 3),
+            }
+        self._print(
+            f"[launch] node {child.spec.label} {_describe(child.process.returncode)} at "
+            f"{when:.2f} s after the start; the rest of {_ns(child.spec)} and the other "
+            "namespaces go on"
+        )
+        if child.spec.kind != "recorder":
+            self._fail_safe_wait(child)
 
     def _reindex_dead_recorders(self) -> None:
         for c in self.children:
@@ -280,12 +332,12 @@ class Launcher:
 
                 reader = reindex(output)
                 self._print(
-                    f"[launch] recorder {c.spec.name} died: bag {output} reindexed "
+                    f"[launch] recorder {c.spec.label} died: bag {output} reindexed "
                     f"({reader.message_count} messages)"
                 )
             except Exception as exc:
                 self._print(
-                    f"[launch] recorder {c.spec.name} died and its bag could not be "
+                    f"[launch] recorder {c.spec.label} died and its bag could not be "
                     f"reindexed here ({exc}); run: tstbi bag reindex {output}"
                 )
 
@@ -299,28 +351,34 @@ class Launcher:
             for spec in self.config.nodes:
                 self.children.append(self._start(spec, env))
             ended: _Child | None = None  # the node whose exit ends the launch
+            contained: list[_Child] = []  # failures kept within their namespace
             while not self._stop_requested.is_set() and ended is None:
                 exited = [c for c in self.children if c.process.poll() is not None]
                 for child in exited:
-                    if child.process.returncode != 0 or child.spec.required:
+                    if child in contained:
+                        continue
+                    if child.process.returncode != 0 and self._contains(child):
+                        contained.append(child)
+                        self._contain(child)
+                    elif child.process.returncode != 0 or child.spec.required:
                         ended = child
                         break
                 if ended is None and len(exited) == len(self.children):
                     self._print("[launch] every node finished")
-                    return EXIT_OK
+                    return EXIT_NODE_FAILED if contained else EXIT_OK
                 self._stop_requested.wait(0.05)
             if ended is not None and ended.process.returncode != 0:
                 when = time.monotonic() - self._t0
                 self.failure = {
-                    "node": ended.spec.name,
+                    "node": ended.spec.label,
                     "kind": ended.spec.kind,
                     "how": _describe(ended.process.returncode),
                     "at_s": round(when, 3),
                 }
-                if ended.spec.name in self._no_space:
+                if ended.spec.label in self._no_space:
                     self.failure["why"] = "no space left on device"
                 self._print(
-                    f"[launch] node {ended.spec.name} {_describe(ended.process.returncode)} "
+                    f"[launch] node {ended.spec.label} {_describe(ended.process.returncode)} "
                     f"at {when:.2f} s after the start"
                 )
                 if ended.spec.kind != "recorder":
@@ -334,10 +392,10 @@ class Launcher:
                     if c.process.returncode not in (0, -signal.SIGINT, -signal.SIGTERM)
                 ]
                 for c in failed:
-                    self._print(f"[launch] node {c.spec.name} {_describe(c.process.returncode)}")
+                    self._print(f"[launch] node {c.spec.label} {_describe(c.process.returncode)}")
                 if failed and self.failure is None:
                     self.failure = {
-                        "node": failed[0].spec.name,
+                        "node": failed[0].spec.label,
                         "kind": failed[0].spec.kind,
                         "how": _describe(failed[0].process.returncode),
                         "at_s": round(time.monotonic() - self._t0, 3),
@@ -346,10 +404,12 @@ class Launcher:
                 return EXIT_NODE_FAILED if failed else EXIT_OK
             code = ended.process.returncode
             if code == 0:
-                self._print(f"[launch] required node {ended.spec.name} finished; stopped the rest")
-                return EXIT_OK
+                self._print(
+                    f"[launch] required node {ended.spec.label} finished; stopped the rest"
+                )
+                return EXIT_NODE_FAILED if contained else EXIT_OK
             self._print(
-                f"[launch] node {ended.spec.name} {_describe(code)}; stopped the rest "
+                f"[launch] node {ended.spec.label} {_describe(code)}; stopped the rest "
                 f"{time.monotonic() - self._t0 - self.failure['at_s']:.2f} s after its death"
             )
             return EXIT_NODE_FAILED
@@ -391,7 +451,7 @@ def run_single_process(config: LaunchConfig) -> int:
                 )
             except Exception as exc:
                 print(
-                    f"[launch] node {spec.name} ({spec.kind}) failed to start: {exc}",
+                    f"[launch] node {spec.label} ({spec.kind}) failed to start: {exc}",
                     file=sys.stderr,
                 )
                 return EXIT_USAGE
