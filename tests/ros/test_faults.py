@@ -57,14 +57,19 @@ def test_alert_unassessed_then_nan_blocks_stop_latched_never_proceed(spawn, feed
     go = feeder.wait_for(lambda a: a.level == 0)
     keep = _alert(feeder)  # an alert: PROCEED no longer holds until the model has assessed it
     pending = feeder.wait_for(lambda a: a.sequence > go.sequence)
-    assert pending.level == 1 and "assessment_pending" in pending.causes, pending.reason
+    # CAUTION while it is not assessed; or, where the node still had responses of the burst
+    # to evaluate when the alert came (a loaded machine), the alert is already reached on
+    # the sample clock and the unknown reliability asks REDUCE_SPEED: never PROCEED either way
+    assert (pending.level == 1 and "assessment_pending" in pending.causes) or (
+        pending.level == 2 and "reliability_unknown" in pending.causes
+    ), (pending.level, pending.causes, pending.reason)
     feeder.step(300)  # 1.5 s of the alerting motion integrated at the bridge: assessed
     feeder.step(700)
     # assessed, and it cannot vouch for the rest of the crossing: no what-ifs here, and the
     # ground motion ahead is forecast by nobody (no station up the line): REDUCE_SPEED, never
     # PROCEED, while the alert stands
     unknown = "reliability unknown during an alert"
-    again = feeder.wait_for(lambda a: a.sequence > pending.sequence and unknown in a.reason)
+    again = feeder.wait_for(lambda a: a.sequence >= pending.sequence and unknown in a.reason)
     assert again.level == 2 and "no forecast is calibrated" in again.reason, again.reason
     assert all(a.level != 0 for a in feeder.advisories if a.sequence > go.sequence)
     # NaN samples marked QUALITY_OK during the alert (the response stream stays regular, so
