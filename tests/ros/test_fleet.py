@@ -47,6 +47,7 @@ def test_a_dead_simulator_stops_its_own_train_and_not_the_other(tmp_path):
     stop = next(a for a in t1 if a.level == 3 and a.latched)
     assert any(w in stop.reason for w in ("no TrainResponse for", "no GroundMotion for"))
     assert {a.train_id for a in t1} == {"T1"}
+    assert all(a.level != 0 for a in t1 if a.sequence >= stop.sequence)  # never PROCEED after
     t1_resp = read_messages(bag, "/trains/T1/train_response")
     t2_resp = read_messages(bag, "/trains/T2/train_response")
     assert t2_resp[-1].model_time_s > t1_resp[-1].model_time_s + 5.0  # T2 ran on, to the end

@@ -51,9 +51,8 @@ TRAIN_STOP_LINE = "advisory publisher is lost"  # the train node's words for it
 NO_SPACE = "No space left on device"
 
 
-def _ns(spec_or_child) -> str:
+def _ns(spec: NodeSpec) -> str:
     """The namespace without slashes ('' the root)."""
-    spec = getattr(spec_or_child, "spec", spec_or_child)
     return spec.namespace.strip("/")
 
 
@@ -225,7 +224,7 @@ class Launcher:
         deadline = died + TRAIN_STOP_WAIT_S
 
         def stop_at() -> float:
-            ns = _ns(dead)
+            ns = _ns(dead.spec)
             at = self._train_stop_at.values() if not ns else [self._train_stop_at.get(ns, -1.0)]
             return max(at, default=-1.0)
 

@@ -340,13 +340,10 @@ class StationRecords:
         """The sample index (exclusive) up to which station ``i``'s motion is recorded: its
         own samples, and with wave passage known the early station's shifted by the
         difference of arrivals (before the streams' origin: known quiet)."""
-        end = self._next[i]
-        if self.delays is not None:
-            j = int(np.argmin(self.delays))
-            if j != i and self._xyz[j]:
-                shift = round((self.delays[i] - self.delays[j]) * self.fs)
-                end = max(end, self._next[j] + shift)
-        return end
+        early = self._early_station(i)
+        return (
+            self._next[i] if early is None else max(self._next[i], self._next[early[0]] + early[1])
+        )
 
     def _recorded(self, i: int, idx: np.ndarray) -> np.ndarray:
         """(n, 2) lateral/vertical of station ``i`` at sample indices ``idx`` that are
@@ -377,29 +374,33 @@ class StationRecords:
             _raise_to(series, ahead, floor_mps2, vertical_ratio)
         return series
 
+    def _early_station(self, i: int) -> tuple[int, int] | None:
+        """(the station the waves reach first, how many samples later they reach ``i``) when
+        wave passage is known, that station is another and has samples; else None."""
+        if self.delays is None:
+            return None
+        j = int(np.argmin(self.delays))
+        if j == i or not self._xyz[j]:
+            return None
+        return j, round((self.delays[i] - self.delays[j]) * self.fs)
+
     def _before_origin(self, i: int, idx: np.ndarray) -> np.ndarray:
         """The samples of station ``i`` whose motion the station the waves reach first
         recorded before the streams' origin (its sample 0, kept): the streams start together,
         so the waves had reached no station yet - no motion (wave passage known only)."""
-        if self.delays is None:
+        early = self._early_station(i)
+        if early is None or self._base[early[0]] != 0:
             return np.zeros(idx.size, bool)
-        j = int(np.argmin(self.delays))
-        if j == i or not self._xyz[j] or self._base[j] != 0:
-            return np.zeros(idx.size, bool)
-        shift = round((self.delays[i] - self.delays[j]) * self.fs)
-        return (idx >= self._next[i]) & (idx - shift < 0)
+        return (idx >= self._next[i]) & (idx - early[1] < 0)
 
     def _from_earlier_station(self, i: int, idx: np.ndarray, series: np.ndarray) -> np.ndarray:
         """Overwrite the samples of station ``i`` beyond its newest with the motion recorded
         at the station the waves reach first, delayed by the difference of arrivals; returns
         the mask of the samples so written."""
-        none = np.zeros(idx.size, bool)
-        if self.delays is None:
-            return none
-        j = int(np.argmin(self.delays))
-        if j == i or not self._xyz[j]:
-            return none
-        shift = round((self.delays[i] - self.delays[j]) * self.fs)
+        early = self._early_station(i)
+        if early is None:
+            return np.zeros(idx.size, bool)
+        j, shift = early
         src = idx - shift
         use = (idx >= self._next[i]) & (src >= self._base[j]) & (src < self._next[j])
         if use.any():
