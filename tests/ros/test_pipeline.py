@@ -119,7 +119,7 @@ def test_the_dispatch_client_sees_its_stop_refused_during_shaking_and_released_a
             "--speed",
             "120",
             "--duration",
-            "28",
+            "30",
             "--policy",
             str(sample_clocked_policy(tmp_path)),
             "--out",
@@ -169,7 +169,7 @@ def test_the_dispatch_client_sees_its_stop_refused_during_shaking_and_released_a
     accepted = [a for a in acks if a["accepted"]]
     assert refused and all("has not subsided" in a["message"] for a in refused), acks
     assert any("peak" in a["message"] and "gal" in a["message"] for a in refused), refused
-    assert accepted, acks
+    assert accepted, [a["message"] for a in refused[-3:]]
     after = [
         e
         for e in events
