@@ -46,30 +46,6 @@ def test_warm_start_reproduces_the_full_run(lookahead):
         assert runs[default.warmup_s][name] == pytest.approx(full, rel=0.1), name
 
 
-def test_on_the_bridge_a_candidate_acts_only_through_the_brakes(lookahead):
-    """A what-if on the bridge runs the train from its current speed and brakes toward the
-    candidate after the brake delay: over a window within the delay every candidate reads
-    the same peaks (the train's own), and with the brakes acting at once they change."""
-    from tstbi_ros.control.braking import BrakingParams
-
-    rec = records(3.0, 1.0)
-    t_now, front = rec.newest_time_s(), -5.0 + V * 3.0
-    default = lookahead.cfg
-    lookahead.cfg = dataclasses.replace(default, horizon_s=1.0)
-    try:
-        peaks = {}
-        for delay in (2.0, 0.0):
-            braking = BrakingParams(service_mps2=1.0, emergency_mps2=1.5, delay_s=delay)
-            for v_kmh in (260.0, 140.0):
-                w = lookahead.run(rec, t_now, front, v_kmh / 3.6, V, braking)
-                peaks[delay, v_kmh] = w.peak_ratios
-    finally:
-        lookahead.cfg = default
-    assert peaks[2.0, 260.0] == peaks[2.0, 140.0]
-    assert peaks[0.0, 260.0] == peaks[0.0, 140.0]  # within 1 s neither has reached its speed
-    assert peaks[0.0, 260.0] != peaks[2.0, 260.0]
-
-
 def test_a_higher_pga_never_gives_a_higher_target(lookahead):
     t_now = 3.0
     targets = []

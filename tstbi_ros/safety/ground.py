@@ -345,11 +345,6 @@ class StationRecords:
             self._next[i] if early is None else max(self._next[i], self._next[early[0]] + early[1])
         )
 
-    def recorded_until_s(self, support_x_m: np.ndarray) -> float:
-        """Record time (s) up to which the motion at every support is recorded: the nearest
-        stations' own samples and, with wave passage known, the early station's shifted."""
-        return min(self._recorded_until(i) for i, _ in self._nearest(support_x_m)) / self.fs
-
     def _recorded(self, i: int, idx: np.ndarray) -> np.ndarray:
         """(n, 2) lateral/vertical of station ``i`` at sample indices ``idx`` that are
         recorded (:meth:`_recorded_until`); zero where nothing is kept (and NaN: the gap

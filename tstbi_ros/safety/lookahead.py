@@ -1,18 +1,15 @@
 """The REDUCE_SPEED target from the model: what-if runs of the coupled TSTBI core at candidate
 speeds over a look-ahead horizon.
 
-A what-if for candidate v on the bridge starts ``warmup_s`` before the newest ground-motion
-sample, the train running at its current speed so that its leading axle is where the train
-is now, the cars moving with the ground under them and the bridge's dynamic part at rest (the
-warm-up builds the bridge's response up again: its lateral modes decay with 1 / (zeta omega)
-~ 1.5 s); from now on the train brakes toward v as a REDUCE_SPEED would make it (brake
-delay, service rate), over the motion recorded ahead for the bridge and at least
-``horizon_s`` beyond the newest sample on a persistence forecast (the last
-``forecast_window_s`` of each station's motion repeated), until the train has left the
-bridge. Before the bridge the what-if simulates the whole crossing ahead under that braking.
-The indices of the horizon are evaluated by the limit set's rules; a candidate is safe when
-every safety index peaks below ``margin`` x its limit. The target is the highest safe
-candidate of v_now - k step (k = 1, 2, ...) down to ``min_speed_kmh``; none safe: 0 (STOP).
+A what-if at speed v starts ``warmup_s`` before the newest ground-motion sample, with the
+train running at v so that its leading axle is where the train is now, the cars moving with
+the ground under them and the bridge's dynamic part at rest (the warm-up builds the bridge's
+response up again: its lateral modes decay with 1 / (zeta omega) ~ 1.5 s), and continues
+``horizon_s`` beyond it on a persistence forecast (the last ``forecast_window_s`` of each
+station's motion repeated). The indices of the horizon are evaluated by the limit set's
+rules; a candidate is safe when every safety index peaks below ``margin`` x its limit. The
+target is the highest safe candidate of v_now - k step (k = 1, 2, ...) down to
+``min_speed_kmh``; none safe: 0 (STOP).
 """
 
 from __future__ import annotations
@@ -104,16 +101,14 @@ class SpeedLookahead:
     ) -> WhatIf:
         """One what-if at candidate ``speed_mps`` (``braking``: the train's, if it says them;
         else the packaged rates; ``forecast_floor_mps2``: a P-wave prediction's bound at the
-        bridge, the persistence forecast's least lateral peak). The train follows the braking
-        it would do from ``current_speed_mps`` (service braking toward the candidate after
-        the brake delay). On the bridge (the leading axle at most ``approach_lead_m`` before
-        it) it runs at the current speed from ``warmup_s`` before now, and the what-if goes on
-        over the motion recorded ahead for the supports (wave passage from an earlier
-        station), at least ``horizon_s`` beyond now, until the last axle has left the bridge
-        (at most ``max_window_s`` in all). Before the bridge the crossing ahead is simulated:
-        from ``warmup_s`` before the leading axle is ``approach_lead_m`` from the bridge until
-        the last axle has left it (at most ``max_window_s``); a train that stops before that
-        is safe."""
+        bridge, the persistence forecast's least lateral peak). On the bridge (the leading
+        axle at most ``approach_lead_m`` before it) the train runs at the candidate from
+        ``warmup_s`` before now for ``horizon_s`` beyond now. Before the bridge the train
+        follows the braking it would do from ``current_speed_mps`` (service braking toward
+        the candidate after the brake delay) and the crossing ahead is simulated: from
+        ``warmup_s`` before the leading axle is ``approach_lead_m`` from the bridge until the
+        last axle has left it (at most ``max_window_s``); a train that stops before that is
+        safe."""
         import time
 
         wall0 = time.perf_counter()
@@ -121,15 +116,14 @@ class SpeedLookahead:
         v_now = speed_mps if current_speed_mps is None else current_speed_mps
         b = braking or self.braking
         plan = BrakingPlan(t_now_s, front_m, v_now, speed_mps, b.service_mps2, b.delay_s)
-        if front_m >= -cfg.approach_lead_m:  # on the bridge: braking from now, as recorded
+        if front_m >= -cfg.approach_lead_m:  # on the bridge: the candidate speed from t0
             k0 = max(0, int(np.floor((t_now_s - cfg.warmup_s) * records.fs)))
             t0 = k0 / records.fs
+            t_end = t_now_s + cfg.horizon_s
             t_count = t_now_s
-            t_leave = plan.time_at(self.bridge_end - self.consist.axle_offsets_m[-1])
-            ahead = max(t_now_s + cfg.horizon_s, records.recorded_until_s(self.support_x))
-            t_end = max(min(ahead, t_leave + 0.2, t0 + cfg.max_window_s), t_now_s + self.dt)
-            times, speeds = plan.profile(t0)  # v_now before now, as the train ran
-            path = TrainPath(front_m - v_now * (t_now_s - t0), times, speeds)
+            path = TrainPath(
+                front_m - speed_mps * (t_now_s - t0), np.array([0.0]), np.array([speed_mps])
+            )
         else:  # approaching: the crossing ahead under the braking plan
             t_near = plan.time_at(-cfg.approach_lead_m)
             if not math.isfinite(t_near):  # stops before the bridge
