@@ -35,6 +35,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SpeedAdvisory.msg"
   "msg/EarthquakeAlert.msg"
   "msg/ReplayProgress.msg"
+  "msg/TrainStatus.msg"
+  "msg/LineStatus.msg"
   "srv/GetAdvisory.srv"
   "srv/AcknowledgeStop.srv"
   DEPENDENCIES builtin_interfaces std_msgs

@@ -18,6 +18,8 @@ TYPES = [
     "tstbi_msgs/msg/SpeedAdvisory",
     "tstbi_msgs/msg/EarthquakeAlert",
     "tstbi_msgs/msg/ReplayProgress",
+    "tstbi_msgs/msg/TrainStatus",
+    "tstbi_msgs/msg/LineStatus",
 ]
 
 

@@ -134,6 +134,23 @@ def test_the_train_state_message_sets_every_field():
     assert braking_of(m) == braking and braking_of(TrainState()) is None  # 0: not said
 
 
+def test_the_line_status_message_sets_every_field_and_stop_where_unknown():
+    from tstbi_msgs.msg import LineStatus, TrainStatus
+
+    from tstbi_ros.line.monitor import TrainView
+    from tstbi_ros.ros.convert import line_status_message
+
+    seen = TrainView("T1", live=True, chainage_m=120.0, speed_mps=80.0, state_at=9.5)
+    seen.advise(AdvisoryLevel.REDUCE_SPEED, 72.0, "what-if", 4, 9.0)
+    m = line_status_message([seen, TrainView("T2")], 10.0, _stamp())
+    assert _default_fields(m, LineStatus()) == []
+    assert _default_fields(m.trains[0], TrainStatus()) == []
+    assert (m.trains[0].advisory_age_s, m.trains[0].state_age_s) == (1.0, 0.5)
+    unknown = m.trains[1]
+    assert unknown.level == AdvisoryLevel.STOP and "treat as STOP" in unknown.reason
+    assert math.isnan(unknown.target_speed_mps) and math.isnan(unknown.advisory_age_s)
+
+
 def test_the_ground_motion_and_alert_messages_set_every_field():
     from tstbi_msgs.msg import EarthquakeAlert, GroundMotion
 

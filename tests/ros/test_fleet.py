@@ -1,10 +1,12 @@
 """Two trains, each with its own node set under /trains/<id>, on one ground-motion stream
 (`examples/two_trains_launch.toml`, real processes): the same node names live in two
 namespaces, and a simulator killed in one train's set stops that train and ends nothing
-else - the other train's simulator runs to the stream's end, the shared nodes go on."""
+else - the other train's simulator runs to the stream's end, the shared nodes go on; the
+line monitor shows both trains, STOP for any it cannot vouch for."""
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import time
@@ -53,3 +55,19 @@ def test_a_dead_simulator_stops_its_own_train_and_not_the_other(tmp_path):
     assert t2_resp[-1].model_time_s > t1_resp[-1].model_time_s + 5.0  # T2 ran on, to the end
     assert t2_resp[-1].model_time_s >= 11.9
     assert {a.train_id for a in read_messages(bag, "/trains/T2/speed_advisory")} == {"T2"}
+    # the line monitor's view: both trains in every message, T1's STOP shown as sent and
+    # never PROCEED after it, T2's advisories as T2's safety node sent them
+    line = read_messages(bag, "/line/status")
+    assert line and all([t.train_id for t in m.trains] == ["T1", "T2"] for m in line)
+    t1_seen = [m.trains[0] for m in line]
+    first = next(i for i, t in enumerate(t1_seen) if t.advisory_sequence >= stop.sequence)
+    assert all(t.level != 0 for t in t1_seen[first:]), [t.reason for t in t1_seen[first:]]
+    assert t1_seen[first].level == 3
+    t2_sent = {(a.sequence, a.level) for a in read_messages(bag, "/trains/T2/speed_advisory")}
+    t2_seen = [m.trains[1] for m in line if math.isfinite(m.trains[1].advisory_age_s)]
+    t2_shown = {(t.advisory_sequence, t.level) for t in t2_seen if t.advisory_live}
+    assert t2_shown and t2_shown <= t2_sent
+    unknown = [t for m in line for t in m.trains]
+    unknown = [t for t in unknown if not t.advisory_live or not math.isfinite(t.advisory_age_s)]
+    assert all(t.level == 3 and "treat as STOP" in t.reason for t in unknown)
+    assert any(math.isfinite(t.chainage_m) and t.speed_mps > 0 for t in t2_seen)

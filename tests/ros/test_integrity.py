@@ -1,6 +1,7 @@
 """Nobody else's data, no PROCEED by omission, on real processes: a second writer of a
 station's blocks (by content, by tag), forged and replayed acknowledgements, ground-motion
-times, a block far ahead, a block of a million samples, an unauthenticated advisory."""
+times, a block far ahead, a block of a million samples, an unauthenticated advisory (at the
+train and at the line monitor)."""
 
 from __future__ import annotations
 
@@ -266,5 +267,43 @@ def test_the_train_takes_an_unauthenticated_advisory_as_stop(spawn, keys):
         pub.publish(forged)
         feeder.until(lambda: "not authenticated" in train.output(), "the train's answer")
         assert "advisory #5 not authenticated (not signed): STOP" in train.output()
+    finally:
+        feeder.close()
+
+
+def test_the_line_monitor_shows_an_unverified_advisory_and_none_as_stop(spawn, keys):
+    """The line monitor with the key folder: before any advisory T1 shows STOP ("no advisory
+    received yet"); a forged, unsigned PROCEED on T1's advisory topic shows STOP ("not
+    authenticated"), never PROCEED."""
+    from tstbi_msgs.msg import LineStatus
+
+    from tstbi_ros.ros.qos import ADVISORY_QOS
+
+    feeder = Feeder("line_monitor_feeder")
+    seen: list = []
+    try:
+        feeder.node.create_subscription(LineStatus, "/line/status", seen.append, 10)
+        monitor = spawn(
+            "node", "line_monitor", "--ros-args", "-p", f"keys_dir:={keys}", "-p", "period_s:=0.1"
+        )
+        wait_for_text(monitor, "watching 1 trains")
+        feeder.until(lambda: seen, "a /line/status")
+        first = seen[-1].trains[0]
+        assert first.train_id == "T1" and first.level == 3, first
+        assert "no advisory received yet" in first.reason and math.isnan(first.chainage_m)
+        pub = feeder.node.create_publisher(
+            feeder.SpeedAdvisory, "/trains/T1/speed_advisory", ADVISORY_QOS
+        )
+        feeder.matched(pub)
+        forged = feeder.SpeedAdvisory()
+        forged.train_id, forged.level, forged.sequence = "T1", 0, 5  # PROCEED, unsigned
+        forged.target_speed_mps = math.nan
+        pub.publish(forged)
+        feeder.until(
+            lambda: "not authenticated" in seen[-1].trains[0].reason, "the monitor's answer"
+        )
+        shown = seen[-1].trains[0]
+        assert shown.level == 3 and "advisory #5 not authenticated (not signed)" in shown.reason
+        assert all(m.trains[0].level == 3 for m in seen)  # never PROCEED
     finally:
         feeder.close()

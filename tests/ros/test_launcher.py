@@ -194,7 +194,7 @@ def test_the_launch_key_folder_goes_to_every_node_that_signs_or_verifies(tmp_pat
     given = {n.name: n.parameters.get("keys_dir") for n in config.nodes}
     assert given == {"recorder": None, "safety": str(tmp_path / "keys"), "train": "/own"}
     kinds = [k for k in NODE_KINDS if any(p.name == "keys_dir" for p in node_class(k).PARAMETERS)]
-    assert sorted(kinds) == ["ground_motion", "safety", "simulator", "train"]
+    assert sorted(kinds) == ["ground_motion", "line_monitor", "safety", "simulator", "train"]
 
 
 def test_bad_config_exit_code(tmp_path):

@@ -17,16 +17,19 @@ from builtin_interfaces.msg import Time
 from tstbi_msgs.msg import (
     EarthquakeAlert,
     GroundMotion,
+    LineStatus,
     SafetyIndex,
     SafetyIndices,
     SpeedAdvisory,
     TrainResponse,
     TrainState,
+    TrainStatus,
 )
 
 from tstbi_ros.codes import AdvisoryLevel
 from tstbi_ros.control.braking import BrakingParams
 from tstbi_ros.groundmotion.pwave import PWaveEstimate
+from tstbi_ros.line.monitor import TrainView
 from tstbi_ros.model.measurement import Evaluated
 from tstbi_ros.safety.advisory import Advisory
 from tstbi_ros.safety.indices import IndexState, ResponseSample
@@ -284,3 +287,26 @@ def response_sample(msg: TrainResponse) -> ResponseSample:
             float(msg.wheel_load_floor),
         ),
     )
+
+
+def line_status_message(views: list[TrainView], now: float, stamp: Time) -> LineStatus:
+    """The line monitor's ``LineStatus``: per train what it shows (:meth:`TrainView.shown`,
+    STOP where it cannot vouch for the train), its newest state and the ages (``now``: the
+    views' monotonic clock, s)."""
+    out = LineStatus()
+    out.header.stamp = stamp
+    out.header.frame_id = "line"
+    for v in views:
+        level, reason = v.shown()
+        s = TrainStatus()
+        s.train_id = v.train_id
+        s.chainage_m, s.speed_mps = v.chainage_m, v.speed_mps
+        s.level = int(level)
+        s.target_speed_mps = v.target_mps if level == v.level else math.nan
+        s.reason = reason
+        s.advisory_sequence = v.sequence
+        s.advisory_live = v.live
+        s.advisory_age_s = now - v.advisory_at if v.level is not None else math.nan
+        s.state_age_s = now - v.state_at if math.isfinite(v.state_at) else math.nan
+        out.trains.append(s)
+    return out

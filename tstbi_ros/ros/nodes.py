@@ -24,6 +24,7 @@ NODE_KINDS: dict[str, tuple[str, str]] = {
     "player": ("tstbi_ros.ros.player", "PlayerNode"),
     "safety": ("tstbi_ros.ros.safety", "SafetyNode"),
     "train": ("tstbi_ros.ros.train", "TrainNode"),
+    "line_monitor": ("tstbi_ros.ros.line_monitor", "LineMonitorNode"),
     "probe_source": ("tstbi_ros.ros.probe", "ProbeSourceNode"),
     "probe_sink": ("tstbi_ros.ros.probe", "ProbeSinkNode"),
 }
