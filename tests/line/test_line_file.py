@@ -55,7 +55,7 @@ def _broken(change) -> str:
         (lambda d: d["train"][0].update(id="T-1"), "id = 'T-1' must start with a letter"),
         (
             lambda d: d["bridge"][1].update(start_m=5600.0),
-            "[[bridge]] B2: starts 120 m after B1 ends; at least 440 m needed",
+            "[[bridge]] B2: starts 120 m after B1 ends; at least 440 m needed (the approach",
         ),
         (
             lambda d: d["bridge"][2].update(start_m=29800.0),
@@ -91,6 +91,26 @@ def _broken(change) -> str:
 def test_every_check_names_the_file_the_table_and_the_key(change, said):
     message = _broken(change)
     assert message.startswith("my_line.toml") and said in message, message
+
+
+def test_bridges_are_spaced_by_the_approach_track_of_each_ones_own_model(tmp_path):
+    """Between two bridges lie the approach track of the first one's model after it and of
+    the second one's before it, each from its own bridge file."""
+    text = (resources.files("tstbi_ros") / "data" / "model" / "bridge.toml").read_text()
+    long_file = tmp_path / "long_approach.toml"
+    long_file.write_text(text.replace("approach_length_m = 220.0", "approach_length_m = 400.0"))
+    doc = _default_doc()
+    doc["bridge"][1].update(file=str(long_file), start_m=5480.0 + 500.0)
+    doc["station"].append({"id": "S06", "chainage_m": 6300.0})  # a station at the moved B2
+    with pytest.raises(LineFileError) as err:
+        parse_line(doc, "my_line.toml")
+    assert (
+        "[[bridge]] B2: starts 500 m after B1 ends; at least 620 m needed (the approach track "
+        "of B1's model after it, 220 m, and of B2's before it, 400 m)" in str(err.value)
+    )
+    doc["bridge"][1].update(start_m=5480.0 + 620.0)
+    line = parse_line(doc, "my_line.toml")
+    assert [b.approach_length_m for b in line.bridges] == [220.0, 400.0, 220.0]
 
 
 def test_a_train_models_the_bridge_it_is_on_or_approaching_until_its_tail_has_left():

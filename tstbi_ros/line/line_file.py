@@ -29,8 +29,9 @@ cars = []                     # car kinds; empty: the default consist
 ```
 
 Checks (each error names the file, the table and the key): ids unique and usable as ROS
-namespace parts; bridges within the line, in order, apart by at least the model's two
-approaches (each bridge's model carries slab track on the subgrade before and after it); each
+namespace parts; bridges within the line, in order, apart by at least the approach track of
+the first one's model after it and of the second one's before it (each bridge's model, from
+its own bridge file, carries slab track on the subgrade before and after it); each
 bridge with a station within ``STATION_REACH_M`` of it (its supports take the nearest
 station's motion); trains on plain track, on the line, with a valid consist, and no two in
 the same direction closer than the longer train plus ``HEADWAY_M``.
@@ -68,6 +69,7 @@ class LineBridge:
     span_length_m: float
     pier_height_m: float
     bearing_lateral_stiffness_n_per_m: float
+    approach_length_m: float  # its model's slab track on the subgrade at each end (its file's)
 
     @property
     def length_m(self) -> float:
@@ -111,7 +113,6 @@ class Line:
     source: str
     length_m: float
     track_file: str
-    approach_length_m: float  # the model's slab track on the subgrade at each bridge end
     bridges: tuple[LineBridge, ...]  # by chainage
     stations: tuple[LineStation, ...]
     trains: tuple[LineTrain, ...]
@@ -187,7 +188,6 @@ def parse_line(doc: dict[str, Any], source: str, base: Path | None = None) -> Li
     ids: set[str] = set()
 
     bridges: list[LineBridge] = []
-    approach = math.nan
     keys = {
         "id",
         "start_m",
@@ -210,7 +210,6 @@ def parse_line(doc: dict[str, Any], source: str, base: Path | None = None) -> Li
         spans = require(t, "spans", w, int, default=base_bridge.layout.spans, error=LineFileError)
         if isinstance(spans, bool) or not 1 <= spans <= 200:
             raise LineFileError(f"{w}: spans = {spans!r} must be an integer in [1, 200]")
-        approach = base_bridge.layout.approach_length_m if math.isnan(approach) else approach
         bridges.append(
             LineBridge(
                 bid,
@@ -229,6 +228,7 @@ def parse_line(doc: dict[str, Any], source: str, base: Path | None = None) -> Li
                     1e12,
                     default=base_bridge.bearing.lateral_stiffness_n_per_m,
                 ),
+                base_bridge.layout.approach_length_m,
             )
         )
     if not bridges:
@@ -241,11 +241,13 @@ def parse_line(doc: dict[str, Any], source: str, base: Path | None = None) -> Li
                 f"length_m {length:g} m"
             )
     for a, b in itertools.pairwise(bridges):
-        if b.start_m - a.end_m < 2 * approach:
+        need = a.approach_length_m + b.approach_length_m
+        if b.start_m - a.end_m < need:
             raise LineFileError(
                 f"{source} [[bridge]] {b.bridge_id}: starts {b.start_m - a.end_m:g} m after "
-                f"{a.bridge_id} ends; at least {2 * approach:g} m needed (each bridge's model "
-                f"has {approach:g} m of approach track at each end)"
+                f"{a.bridge_id} ends; at least {need:g} m needed (the approach track of "
+                f"{a.bridge_id}'s model after it, {a.approach_length_m:g} m, and of "
+                f"{b.bridge_id}'s before it, {b.approach_length_m:g} m)"
             )
 
     stations: list[LineStation] = []
@@ -311,9 +313,7 @@ def parse_line(doc: dict[str, Any], source: str, base: Path | None = None) -> Li
                         f"{source} [[train]] {b.train_id}: {apart:g} m from {a.train_id} in "
                         f"the same direction; at least {need:g} m needed"
                     )
-    return Line(
-        name, source, length, track_file, approach, tuple(bridges), tuple(stations), tuple(trains)
-    )
+    return Line(name, source, length, track_file, tuple(bridges), tuple(stations), tuple(trains))
 
 
 def _gap(chainage_m: float, bridge: LineBridge) -> float:
