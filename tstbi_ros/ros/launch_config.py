@@ -49,12 +49,16 @@ class NodeSpec:
     required: bool = False
 
     @property
+    def ns(self) -> str:
+        """The namespace without its slashes (``trains/T1``; '' the root)."""
+        return self.namespace.strip("/")
+
+    @property
     def label(self) -> str:
         """The node's fully qualified name without the leading slash (``trains/T1/safety``;
         ``safety`` in the root namespace): unique in a launch, and what its lines are
         prefixed with."""
-        ns = self.namespace.strip("/")
-        return f"{ns}/{self.name}" if ns else self.name
+        return f"{self.ns}/{self.name}" if self.ns else self.name
 
 
 @dataclass(frozen=True)

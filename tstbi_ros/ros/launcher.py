@@ -51,11 +51,6 @@ TRAIN_STOP_LINE = "advisory publisher is lost"  # the train node's words for it
 NO_SPACE = "No space left on device"
 
 
-def _ns(spec: NodeSpec) -> str:
-    """The namespace without slashes ('' the root)."""
-    return spec.namespace.strip("/")
-
-
 def ros_arguments(spec: NodeSpec) -> list[str]:
     """``--ros-args`` for one node: its name, namespace and parameters (values as JSON)."""
     args = ["--ros-args", "-r", f"__node:={spec.name}"]
@@ -165,7 +160,7 @@ class Launcher:
         )
         forwarder = threading.Thread(
             target=self._forward,
-            args=(spec.label, process.stdout, spec.kind, _ns(spec)),
+            args=(spec.label, process.stdout, spec.kind, spec.ns),
             daemon=True,
         )
         forwarder.start()
@@ -224,7 +219,7 @@ class Launcher:
         deadline = died + TRAIN_STOP_WAIT_S
 
         def stop_at() -> float:
-            ns = _ns(dead.spec)
+            ns = dead.spec.ns
             at = self._train_stop_at.values() if not ns else [self._train_stop_at.get(ns, -1.0)]
             return max(at, default=-1.0)
 
@@ -246,13 +241,13 @@ class Launcher:
     def _peers(self, dead: _Child) -> list[_Child]:
         """The nodes a failure of ``dead`` concerns: its namespace's (a train's node set), or
         every node for one in the root namespace."""
-        ns = _ns(dead.spec)
-        return [c for c in self.children if c is not dead and (not ns or _ns(c.spec) == ns)]
+        ns = dead.spec.ns
+        return [c for c in self.children if c is not dead and (not ns or c.spec.ns == ns)]
 
     def _latest_advisory(self, dead: _Child) -> tuple[float, str]:
         """(when, line) of the newest ADVISORY of the safety node that decides on ``dead``'s
         loss: its namespace's, or any for a node in the root namespace."""
-        ns = _ns(dead.spec)
+        ns = dead.spec.ns
         if ns:
             return self._advisory.get(ns, (-1.0, ""))
         return max(self._advisory.values(), default=(-1.0, ""))
@@ -297,25 +292,29 @@ class Launcher:
             )
         time.sleep(RECORD_GRACE_S)
 
+    def _failure_of(self, child: _Child) -> dict:
+        """The record of ``child``'s failure, now (the launch's ``failure``)."""
+        return {
+            "node": child.spec.label,
+            "kind": child.spec.kind,
+            "how": _describe(child.process.returncode),
+            "at_s": round(time.monotonic() - self._t0, 3),
+        }
+
     def _contains(self, child: _Child) -> bool:
         """Whether ``child``'s failure stays within its namespace (the launch says so, and it
         has one: a train's node set; the shared nodes of the root namespace end the launch)."""
-        return self.config.contain_failures == "namespace" and bool(_ns(child.spec))
+        return self.config.contain_failures == "namespace" and bool(child.spec.ns)
 
     def _contain(self, child: _Child) -> None:
         """A node failed in a namespace: say so, remember the first failure (the exit code),
         wait for its namespace's fail-safe advisory, and let everything else run on."""
         when = time.monotonic() - self._t0
         if self.failure is None:
-            self.failure = {
-                "node": child.spec.label,
-                "kind": child.spec.kind,
-                "how": _describe(child.process.returncode),
-                "at_s": round(when, 3),
-            }
+            self.failure = self._failure_of(child)
         self._print(
             f"[launch] node {child.spec.label} {_describe(child.process.returncode)} at "
-            f"{when:.2f} s after the start; the rest of {_ns(child.spec)} and the other "
+            f"{when:.2f} s after the start; the rest of {child.spec.ns} and the other "
             "namespaces go on"
         )
         if child.spec.kind != "recorder":
@@ -368,12 +367,7 @@ class Launcher:
                 self._stop_requested.wait(0.05)
             if ended is not None and ended.process.returncode != 0:
                 when = time.monotonic() - self._t0
-                self.failure = {
-                    "node": ended.spec.label,
-                    "kind": ended.spec.kind,
-                    "how": _describe(ended.process.returncode),
-                    "at_s": round(when, 3),
-                }
+                self.failure = self._failure_of(ended)
                 if ended.spec.label in self._no_space:
                     self.failure["why"] = "no space left on device"
                 self._print(
@@ -393,12 +387,7 @@ class Launcher:
                 for c in failed:
                     self._print(f"[launch] node {c.spec.label} {_describe(c.process.returncode)}")
                 if failed and self.failure is None:
-                    self.failure = {
-                        "node": failed[0].spec.label,
-                        "kind": failed[0].spec.kind,
-                        "how": _describe(failed[0].process.returncode),
-                        "at_s": round(time.monotonic() - self._t0, 3),
-                    }
+                    self.failure = self._failure_of(failed[0])
                 self._print("[launch] stopped on request")
                 return EXIT_NODE_FAILED if failed else EXIT_OK
             code = ended.process.returncode
