@@ -307,3 +307,38 @@ def test_the_line_monitor_shows_an_unverified_advisory_and_none_as_stop(spawn, k
         assert all(m.trains[0].level == 3 for m in seen)  # never PROCEED
     finally:
         feeder.close()
+
+
+def test_the_line_monitor_shows_a_train_whose_advisory_writer_is_gone_as_stop(spawn):
+    """A PROCEED from a live writer is shown as sent; once that writer is gone (its
+    liveliness lost) the train shows STOP ("no live advisory writer"), not the PROCEED."""
+    from tstbi_msgs.msg import LineStatus
+
+    from tstbi_ros.ros.qos import ADVISORY_QOS
+
+    feeder = Feeder("line_monitor_writer")
+    seen: list = []
+    try:
+        feeder.node.create_subscription(LineStatus, "/line/status", seen.append, 10)
+        monitor = spawn("node", "line_monitor", "--ros-args", "-p", "period_s:=0.1")
+        wait_for_text(monitor, "watching 1 trains")
+        pub = feeder.node.create_publisher(
+            feeder.SpeedAdvisory, "/trains/T1/speed_advisory", ADVISORY_QOS
+        )
+        feeder.matched(pub)
+        msg = feeder.SpeedAdvisory()
+        msg.train_id, msg.level, msg.sequence = "T1", 0, 2  # PROCEED (unauthenticated run)
+        msg.target_speed_mps = math.nan
+        pub.publish(msg)
+        feeder.until(
+            lambda: seen and seen[-1].trains[0].level == 0 and seen[-1].trains[0].advisory_live,
+            "the PROCEED shown",
+        )
+        feeder.node.destroy_publisher(pub)
+        feeder.until(
+            lambda: "no live advisory writer" in seen[-1].trains[0].reason, "the writer's loss"
+        )
+        shown = seen[-1].trains[0]
+        assert shown.level == 3 and not shown.advisory_live and "PROCEED #2" in shown.reason
+    finally:
+        feeder.close()
